@@ -14,6 +14,7 @@ from tools.cliargs import OneLineParser
 
 # name -> module defining register(subparsers)
 COMMANDS: dict[str, str] = {
+    "gridworld": "tools.cmd_gridworld",
     "bench": "tools.cmd_bench",
 }
 

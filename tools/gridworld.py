@@ -1,0 +1,256 @@
+"""Grid-world experiment runner (paper Fig. 6): many learners × seeds in lock-step.
+
+Every run (one learner, one seed) owns its random stream, seeded from
+``SeedSequence([seed, seed_index, crc32(learner)])``, and draws each episode's random
+numbers in one block at the episode start. The world and SARSA steps are vectorised over
+all runs; results of a run therefore do not depend on which other runs share its batch
+or worker process.
+"""
+from __future__ import annotations
+
+import dataclasses
+import zlib
+from typing import Callable
+
+import numpy as np
+
+import credit
+from modules.arbitration import TemperatureSchedule, sample_actions, softmax_probs
+from scenes import gridworld as gw
+
+DEFAULT_LEARNERS = ("beta=0.01", "beta=0.1", "beta=0.2", "beta=0.5", "variance", "oracle", "naive")
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class GridRunConfig:
+    """Options of ``walter gridworld``."""
+
+    episodes: int = 3000
+    """episodes per run (Δ = 50 steps each)"""
+    seeds: int = 8
+    """independent seeds per learner (confidence intervals are over seeds)"""
+    learners: tuple[str, ...] = DEFAULT_LEARNERS
+    """credit rules to compare: beta=<float>, variance, oracle, naive"""
+    food_reward: float = 1.0
+    """reward of eating a food"""
+    predator_reward: float = 0.5
+    """reward of every step not caught by the predator"""
+    active_foods: tuple[int, ...] = (3,)
+    """numbers of foods present per episode, one drawn uniformly (paper: 3; e.g. 1,2,3
+    makes the food/predator split identifiable, see README)"""
+    reward_noise: float = 0.0
+    """s.d. of Gaussian noise added to the reward signal the learners receive"""
+    seed: int = 0
+    """base seed of the whole experiment"""
+    alpha: float = 0.1
+    """SARSA learning rate α (Eq. 16)"""
+    gamma: float = 0.9
+    """discount factor γ (Eq. 17)"""
+    tau_start: float = 1.0
+    """softmax temperature at the first episode (Eq. 9)"""
+    tau_end: float = 0.05
+    """temperature approached late in learning"""
+    tau_decay_episodes: float = 300.0
+    """e-folding time of the temperature, in episodes"""
+    eval_points: int = 100
+    """number of points on the error curves (they cost a pass over all tables)"""
+    workers: int = 2
+    """worker processes (the runs are split between them)"""
+
+    def __post_init__(self) -> None:
+        if self.episodes < 1:
+            raise ValueError(f"episodes={self.episodes!r}: must be a positive count")
+        if self.seeds < 1:
+            raise ValueError(f"seeds={self.seeds!r}: must be a positive count")
+        if not self.learners:
+            raise ValueError("learners=(): give at least one learner")
+        if len(set(self.learners)) != len(self.learners):
+            raise ValueError(f"learners={','.join(self.learners)}: names repeat")
+        for name in self.learners:
+            credit.make_rule(name)
+        if not (np.isfinite(self.reward_noise) and self.reward_noise >= 0):
+            raise ValueError(f"reward_noise={self.reward_noise!r}: must be >= 0")
+        if self.eval_points < 2:
+            raise ValueError(f"eval_points={self.eval_points!r}: must be >= 2")
+        if self.workers < 1:
+            raise ValueError(f"workers={self.workers!r}: must be >= 1")
+        self.world  # validates rewards
+        self.temperature
+        if not 0 < self.alpha <= 1:
+            raise ValueError(f"alpha={self.alpha!r}: must be in (0, 1]")
+        if not 0 <= self.gamma < 1:
+            raise ValueError(f"gamma={self.gamma!r}: must be in [0, 1)")
+
+    @property
+    def world(self) -> gw.GridWorldConfig:
+        return gw.GridWorldConfig(food_reward=self.food_reward, predator_reward=self.predator_reward,
+                                  active_foods=self.active_foods)
+
+    @property
+    def temperature(self) -> TemperatureSchedule:
+        return TemperatureSchedule(tau_start=self.tau_start, tau_end=self.tau_end,
+                                   decay_episodes=self.tau_decay_episodes)
+
+    def eval_episodes(self) -> np.ndarray:
+        """Episode counts (after how many episodes) at which the error curves are sampled."""
+        pts = np.unique(np.linspace(0, self.episodes, self.eval_points).round().astype(int))
+        return pts
+
+
+def run_seed(cfg: GridRunConfig, learner: str, seed_index: int) -> np.random.SeedSequence:
+    return np.random.SeedSequence([cfg.seed, seed_index, zlib.crc32(learner.encode())])
+
+
+class GridLearners:
+    """A batch of runs: ``runs`` is a list of (learner name, seed index), grouped by learner."""
+
+    def __init__(self, cfg: GridRunConfig, runs: list[tuple[str, int]]) -> None:
+        self.cfg = cfg
+        self.world = cfg.world
+        order = sorted(range(len(runs)), key=lambda i: (cfg.learners.index(runs[i][0]), runs[i][1]))
+        self.runs = [runs[i] for i in order]
+        B, M = len(self.runs), self.world.n_modules
+        self.B, self.M, self.P = B, M, gw.N_STATES * gw.N_ACTIONS
+        self.q = np.zeros((B, M, self.P))
+        self.r_hat = np.zeros((B, M, self.P))
+        self.visits = np.zeros((B, M, self.P))
+        self.rngs = [np.random.default_rng(run_seed(cfg, name, s)) for name, s in self.runs]
+        self.groups: list[tuple[slice, credit.CreditRule]] = []
+        v = gw.GridWorldConfig().episode_steps / (1 - 1 / 5)   # footnote 4: foods and predators on 1/5 of episodes
+        for name in dict.fromkeys(n for n, _ in self.runs):
+            rows = [i for i, (n, _) in enumerate(self.runs) if n == name]
+            rule = credit.make_rule(name, expected_on_steps=v)
+            rule.reset((len(rows), M, self.P))
+            self.groups.append((slice(rows[0], rows[-1] + 1), rule))
+        food_r, pred_r = gw.true_rewards(self.world)
+        self.true_r = np.concatenate([np.tile(food_r.reshape(1, -1), (gw.N_FOODS, 1)),
+                                      np.tile(pred_r.reshape(1, -1), (gw.N_PREDATORS, 1))])
+        self.q_star = None
+        self.episode = 0
+
+    # -- one episode ------------------------------------------------------------------
+    def _draw_episode(self):
+        steps, k = self.world.episode_steps, self.world.n_active
+        mods = np.empty((self.B, k), int)
+        obj = np.empty((self.B, k), int)
+        active = np.ones((self.B, k), bool)
+        agent = np.empty(self.B, int)
+        u = np.empty((self.B, steps + 1, 1 + k))
+        noise = np.zeros((self.B, steps))
+        for b, g in enumerate(self.rngs):
+            n_foods = self.world.active_foods[g.integers(len(self.world.active_foods))]
+            mods[b, :-1] = g.permutation(gw.N_FOODS)[: k - 1]   # slots >= n_foods: padding
+            active[b, n_foods:-1] = False
+            mods[b, -1] = gw.N_FOODS + g.integers(gw.N_PREDATORS)
+            cells = g.permutation(gw.N_CELLS)[: k + 1]
+            agent[b], obj[b] = cells[0], cells[1:]
+            u[b] = g.random((steps + 1, 1 + k))
+            if self.cfg.reward_noise > 0:
+                noise[b] = g.standard_normal(steps) * self.cfg.reward_noise
+        return mods, obj, agent, u, noise, active
+
+    def _policy(self, mods, obj, agent, active, tau, uniforms):
+        states = gw.module_state(agent[:, None], obj)
+        base = (mods * self.P + states * gw.N_ACTIONS)                 # (B, k)
+        rows = np.arange(self.B)[:, None, None]
+        q_rows = self.q.reshape(self.B, -1)[rows, base[:, :, None] + np.arange(gw.N_ACTIONS)]
+        q_sum = (q_rows * active[:, :, None]).sum(axis=1)
+        return sample_actions(softmax_probs(q_sum, tau), uniforms), states
+
+    def _respawn(self, need, u, agent, obj, active):
+        """Move each object j with ``need[:, j]`` to a uniformly drawn empty cell."""
+        for j in range(obj.shape[1]):
+            rows = np.flatnonzero(need[:, j])
+            if rows.size == 0:
+                continue
+            occupied = np.zeros((rows.size, gw.N_CELLS), bool)
+            occupied[np.arange(rows.size), agent[rows]] = True
+            for jj in range(obj.shape[1]):
+                if jj != j:
+                    occupied[np.arange(rows.size), obj[rows, jj]] |= active[rows, jj]
+            free = ~occupied
+            rank = np.floor(u[rows, j] * free.sum(axis=1)).astype(int)
+            obj[rows, j] = np.argmax(np.cumsum(free, axis=1) > rank[:, None], axis=1)
+
+    def run_episode(self) -> np.ndarray:
+        """Play one episode in every run, learning as it goes; returns true G per step (B,)."""
+        cfg, world = self.cfg, self.world
+        tau = cfg.temperature(self.episode)
+        mods, obj, agent, u, noise, active = self._draw_episode()
+        action, states = self._policy(mods, obj, agent, active, tau, u[:, 0, 0])
+        rows = np.arange(self.B)[:, None]
+        q_flat = self.q.reshape(self.B, -1)
+        total = np.zeros(self.B)
+        k = world.n_active
+        for t in range(world.episode_steps):
+            agent = gw.MOVE[agent, action]
+            eaten = (obj[:, :-1] == agent[:, None]) & active[:, :-1]
+            reward = np.empty((self.B, k))
+            reward[:, :-1] = eaten * world.food_reward
+            eaten_full = np.zeros((self.B, k), bool)
+            eaten_full[:, :-1] = eaten
+            if eaten.any():
+                self._respawn(eaten_full, u[:, t + 1, 1:], agent, obj, active)
+            if t % 2 == 1:
+                obj[:, -1] = gw.CHASE[obj[:, -1], agent]
+            caught = obj[:, -1] == agent
+            reward[:, -1] = np.where(caught, 0.0, world.predator_reward)
+            if caught.any():
+                need = np.zeros((self.B, k), bool)
+                need[:, -1] = caught
+                self._respawn(need, u[:, t + 1, 1:], agent, obj, active)
+            G_true = reward.sum(axis=1)
+            total += G_true
+            next_action, next_states = self._policy(mods, obj, agent, active, tau, u[:, t + 1, 0])
+            pairs = states * gw.N_ACTIONS + action[:, None]
+            signal = G_true + noise[:, t]
+            td_reward = np.empty((self.B, k))
+            for sl, rule in self.groups:
+                indiv = reward[sl] + noise[sl, t, None] if rule.uses_individual_rewards else None
+                td_reward[sl] = rule.update(self.r_hat[sl], mods[sl], pairs[sl], signal[sl], indiv,
+                                            active[sl])
+            idx = (rows, mods * self.P + pairs)
+            nidx = (rows, mods * self.P + next_states * gw.N_ACTIONS + next_action[:, None])
+            td = td_reward + cfg.gamma * q_flat[nidx] - q_flat[idx]     # Eq. 17, active slots only
+            q_flat[idx] += cfg.alpha * td * active
+            self.visits.reshape(self.B, -1)[idx] += active
+            action, states = next_action, next_states
+        self.episode += 1
+        return total / world.episode_steps
+
+    # -- evaluation ---------------------------------------------------------------------
+    def errors(self) -> tuple[np.ndarray, np.ndarray]:
+        """Visit-weighted RMS error of r̂ against the true expected rewards and of Q
+        against Q* of each module's own MDP, over all visited pairs; (B,) each."""
+        if self.q_star is None:
+            qf, qp = gw.optimal_q(self.world, self.cfg.gamma)
+            self.q_star = np.concatenate([np.tile(qf.reshape(1, -1), (gw.N_FOODS, 1)),
+                                          np.tile(qp.reshape(1, -1), (gw.N_PREDATORS, 1))])
+        n = self.visits
+        norm = np.maximum(n.sum(axis=(1, 2)), 1.0)
+        r_err = np.sqrt((n * (self.r_hat - self.true_r) ** 2).sum(axis=(1, 2)) / norm)
+        q_err = np.sqrt((n * (self.q - self.q_star) ** 2).sum(axis=(1, 2)) / norm)
+        return r_err, q_err
+
+
+def run_batch(cfg: GridRunConfig, runs: list[tuple[str, int]],
+              progress: Callable[[int], None] | None = None) -> dict:
+    """Run ``runs`` to the end; returns curves keyed by (learner, seed index)."""
+    batch = GridLearners(cfg, runs)
+    evals = cfg.eval_episodes()
+    reward = np.zeros((cfg.episodes, batch.B))
+    r_err = np.zeros((len(evals), batch.B))
+    q_err = np.zeros((len(evals), batch.B))
+    e_i = 0
+    for episode in range(cfg.episodes + 1):
+        while e_i < len(evals) and evals[e_i] == episode:
+            r_err[e_i], q_err[e_i] = batch.errors()
+            e_i += 1
+        if episode == cfg.episodes:
+            break
+        reward[episode] = batch.run_episode()
+        if progress is not None:
+            progress(1)
+    return {run: {"reward_per_step": reward[:, b], "rms_reward_error": r_err[:, b],
+                  "rms_value_error": q_err[:, b]}
+            for b, run in enumerate(batch.runs)}
