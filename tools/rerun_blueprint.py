@@ -1,0 +1,43 @@
+"""Walter's default Rerun layout, built once and saved into every recording.
+
+Left: the 3-D world (scene, avatar, gaze ray, the eye's image in its frustum) above the
+egocentric image. Right: time series (reward, episode metrics, curves) above a tabbed
+module panel (Q-values, reward estimates, beliefs per module) and the config.
+"""
+from __future__ import annotations
+
+import rerun.blueprint as rrb
+
+MODULE_NAMES = ("litter", "obstacle", "walkway")
+
+
+def _module_panel(module_names: tuple[str, ...]) -> rrb.Tabs:
+    tabs = []
+    for name in module_names:
+        tabs.append(rrb.Vertical(
+            rrb.BarChartView(origin=f"modules/{name}/q_values", name=f"{name}: Q(s, ·)"),
+            rrb.TimeSeriesView(origin=f"modules/{name}", name=f"{name}: state", contents=[
+                f"modules/{name}/active", f"modules/{name}/r_hat",
+                f"modules/{name}/state_index", f"modules/{name}/belief/**"]),
+            name=name))
+    tabs.append(rrb.TextDocumentView(origin="config", name="config"))
+    return rrb.Tabs(*tabs, name="modules")
+
+
+def default_blueprint(module_names: tuple[str, ...] = MODULE_NAMES) -> rrb.Blueprint:
+    """The default layout: 3-D view, egocentric view, time series, module panel."""
+    left = rrb.Vertical(
+        rrb.Spatial3DView(origin="world", name="world"),
+        rrb.Spatial2DView(origin="world/avatar/head/eye", name="egocentric"),
+        row_shares=[3, 2])
+    right = rrb.Vertical(
+        rrb.Tabs(
+            rrb.TimeSeriesView(origin="reward", name="reward"),
+            rrb.TimeSeriesView(origin="episode", name="episode metrics"),
+            rrb.TimeSeriesView(origin="/", name="all series", contents=[
+                "+ /**", "- world/**", "- modules/**"]),
+            rrb.TimeSeriesView(origin="action", name="action")),
+        _module_panel(module_names),
+        row_shares=[1, 1])
+    return rrb.Blueprint(rrb.Horizontal(left, right, column_shares=[3, 2]),
+                         collapse_panels=True)

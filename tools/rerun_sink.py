@@ -1,0 +1,197 @@
+"""The Rerun sink: the ONLY module of walter that imports ``rerun`` (rerun-sdk 0.41).
+
+Callers hand it plain numpy arrays and dicts; it turns them into Rerun entities on the
+timelines ``step`` (decision step, sequence), ``episode`` (sequence) and ``sim_time``
+(simulated seconds, duration). Every sink owns its own ``rr.RecordingStream`` (never the
+global one), so several recordings can be written from one process.
+
+The recording is written to a temporary file beside ``path`` and renamed onto ``path``
+when the sink closes — also when the ``with`` block ends by an exception or Ctrl-C, and
+at interpreter exit — after a flush and a disconnect, so the file footer is written and
+the recording stays readable.
+
+    with RerunSink(run_dir / "run.rrd", image_every=5) as sink:
+        sink.log_config(dataclasses.asdict(cfg))
+        sink.log_curves("gridworld/oracle", "episode", np.arange(n), {"reward_per_step": r})
+        sink.log_scalars({"reward/G": g}, step=t, episode=e)
+"""
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import json
+import os
+import tempfile
+import weakref
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+import rerun as rr
+
+TIMELINES = ("step", "episode", "sim_time")
+"""Timeline names used by every walter recording."""
+
+
+def _finalize(rec: rr.RecordingStream, tmp: Path, path: Path) -> None:
+    """Flush and disconnect ``rec`` (writes the footer), then rename ``tmp`` onto ``path``.
+
+    A module-level function (not a method) so ``weakref.finalize`` can call it at exit
+    without keeping the sink alive.
+    """
+    try:
+        rec.flush()
+    finally:
+        rec.disconnect()
+        if tmp.exists():
+            os.replace(tmp, path)
+
+
+def _time_column(index_name: str, index_values: np.ndarray) -> rr.TimeColumn:
+    """A ``rr.TimeColumn``: ``sim_time`` as a duration in seconds, others as sequences."""
+    if index_name == "sim_time":
+        return rr.TimeColumn(index_name, duration=np.asarray(index_values, dtype=np.float64))
+    values = np.asarray(index_values)
+    if not np.issubdtype(values.dtype, np.integer):
+        if not np.all(np.equal(np.mod(values, 1), 0)):
+            raise ValueError(f"index_values for {index_name!r}: must be integers, got {values[:5]!r}")
+        values = values.astype(np.int64)
+    return rr.TimeColumn(index_name, sequence=values)
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+def _to_jsonable(config: Any) -> Any:
+    if dataclasses.is_dataclass(config) and not isinstance(config, type):
+        return dataclasses.asdict(config)
+    return config
+
+
+class RerunSink:
+    """Records one walter run into a ``.rrd`` file; use it as a context manager.
+
+    Args:
+        path: the final ``.rrd`` path; its folder must exist.
+        application_id: Rerun application id (groups recordings in the viewer).
+        recording_id: Rerun recording id; a random one when None.
+        image_every: log the egocentric image only every ``image_every``-th step (>= 1).
+        jpeg_quality: JPEG quality (1..100) of the egocentric images.
+        blueprint: a ``rerun.blueprint.Blueprint`` saved into the recording as its default
+            layout; ``"default"`` builds walter's default layout; None sends none.
+    """
+
+    def __init__(self, path: str | os.PathLike, *, application_id: str = "walter",
+                 recording_id: str | None = None, image_every: int = 5,
+                 jpeg_quality: int = 75, blueprint: Any = "default") -> None:
+        path = Path(path)
+        if path.suffix != ".rrd":
+            raise ValueError(f"path={str(path)!r}: must end in .rrd")
+        if not path.parent.is_dir():
+            raise ValueError(f"path={str(path)!r}: folder {str(path.parent)!r} does not exist")
+        if int(image_every) != image_every or image_every < 1:
+            raise ValueError(f"image_every={image_every!r}: must be an integer >= 1")
+        if not 1 <= int(jpeg_quality) <= 100:
+            raise ValueError(f"jpeg_quality={jpeg_quality!r}: must be in 1..100")
+        self.path = path
+        self.image_every = int(image_every)
+        self.jpeg_quality = int(jpeg_quality)
+        self._time: dict[str, float | int] = {}
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+        os.close(fd)
+        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; a run.rrd is a normal file
+        self._tmp = Path(tmp)
+        self.rec = rr.RecordingStream(application_id, recording_id=recording_id)
+        # Wall-clock timelines make recordings non-reproducible and larger; walter has its own.
+        self.rec.set_log_time_enabled(False)
+        self.rec.set_log_tick_enabled(False)
+        if isinstance(blueprint, str) and blueprint == "default":
+            from tools.rerun_blueprint import default_blueprint
+            blueprint = default_blueprint()
+        self.rec.save(self._tmp, default_blueprint=blueprint)
+        self._finalizer = weakref.finalize(self, _finalize, self.rec, self._tmp, self.path)
+
+    # --- lifetime -------------------------------------------------------------------
+    def __enter__(self) -> "RerunSink":
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        self.close()
+
+    @property
+    def closed(self) -> bool:
+        return not self._finalizer.alive
+
+    def close(self) -> None:
+        """Flush, write the footer and rename the file onto ``path``; idempotent."""
+        self._finalizer()
+
+    def flush(self) -> None:
+        """Push everything logged so far to the (temporary) file."""
+        self.rec.flush()
+
+    # --- time -----------------------------------------------------------------------
+    def set_time(self, *, step: int | None = None, episode: int | None = None,
+                 sim_time_s: float | None = None) -> None:
+        """Set the current time on the given timelines; the others keep their value."""
+        if step is not None:
+            self.rec.set_time("step", sequence=int(step))
+            self._time["step"] = int(step)
+        if episode is not None:
+            self.rec.set_time("episode", sequence=int(episode))
+            self._time["episode"] = int(episode)
+        if sim_time_s is not None:
+            self.rec.set_time("sim_time", duration=float(sim_time_s))
+            self._time["sim_time"] = float(sim_time_s)
+
+    @property
+    def current_step(self) -> int | None:
+        """The last ``step`` given to ``set_time`` (None before the first)."""
+        return self._time.get("step")
+
+    # --- generic data ---------------------------------------------------------------
+    def log_config(self, config: Mapping[str, Any] | Any, entity_path: str = "config") -> None:
+        """Log the whole run config (a dict or dataclass) once, as a static JSON document."""
+        text = json.dumps(_to_jsonable(config), indent=2, sort_keys=True, default=str)
+        self.rec.log(entity_path, rr.TextDocument(f"```json\n{text}\n```",
+                                                  media_type=rr.MediaType.MARKDOWN), static=True)
+
+    def log_curves(self, entity_path: str, index_name: str, index_values: np.ndarray,
+                   series: Mapping[str, np.ndarray]) -> None:
+        """Send whole time series at once (``rr.send_columns``).
+
+        Args:
+            entity_path: parent path; series ``name`` goes to ``f"{entity_path}/{name}"``.
+            index_name: the timeline, e.g. ``"episode"``, ``"step"`` or ``"sim_time"`` (s).
+            index_values: (n,) integers (seconds for ``sim_time``).
+            series: name -> (n,) float values (NaN = no value shown).
+        """
+        index_values = np.asarray(index_values)
+        if index_values.ndim != 1:
+            raise ValueError(f"index_values: must be 1-D, got shape {index_values.shape}")
+        for name, values in series.items():
+            values = np.asarray(values, dtype=np.float64)
+            if values.shape != index_values.shape:
+                raise ValueError(f"series {name!r}: shape {values.shape} must equal "
+                                 f"index_values shape {index_values.shape}")
+            path = f"{entity_path.rstrip('/')}/{name}"
+            self.rec.log(path, rr.SeriesLines(names=name.rsplit("/", 1)[-1]), static=True)
+            self.rec.send_columns(path, indexes=[_time_column(index_name, index_values)],
+                                  columns=rr.Scalars.columns(scalars=values))
+
+    def log_scalars(self, values: Mapping[str, float] | None = None, *, step: int | None = None,
+                    episode: int | None = None, sim_time_s: float | None = None,
+                    **named_values: float) -> None:
+        """Log one scalar per entity at the given (or current) time.
+
+        ``values`` maps entity paths (may contain ``/``, e.g. ``"reward/G"``) to numbers;
+        keyword arguments add more entities named by the keyword.
+        """
+        self.set_time(step=step, episode=episode, sim_time_s=sim_time_s)
+        merged = dict(values or {})
+        merged.update(named_values)
+        for path, value in merged.items():
+            self.rec.log(path, rr.Scalars(float(value)))
