@@ -75,13 +75,23 @@ class ConstantBeta(CreditRule):
         if not (np.isfinite(self.beta) and self.beta > 0):
             raise ValueError(f"beta={self.beta!r}: must be a number > 0")
         self.name = f"beta={self.beta:g}"
+        self.row_beta = self.beta
+
+    @classmethod
+    def stacked(cls, betas) -> "ConstantBeta":
+        """One rule whose run b uses ``betas[b]``: lets runs of several β share a batch."""
+        betas = np.asarray(betas, float)
+        rule = cls(beta=float(betas.min()))
+        rule.row_beta = betas[:, None]
+        rule.name = "beta=" + ",".join(f"{b:g}" for b in betas)
+        return rule
 
     def update(self, r_hat, modules, pairs, G, individual=None, active=None):
         idx = _index(r_hat, modules, pairs)
         on = _mask(active, modules)
         current = r_hat[idx]
         residual = G - (on * current).sum(axis=1)
-        new = current + on * self.beta * residual[:, None]
+        new = current + on * self.row_beta * residual[:, None]
         r_hat[idx] = new
         return new
 

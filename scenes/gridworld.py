@@ -101,6 +101,51 @@ def module_state(agent: np.ndarray, obj: np.ndarray) -> np.ndarray:
     return agent * N_CELLS + obj
 
 
+def respawn(need: np.ndarray, u: np.ndarray, agent: np.ndarray, obj: np.ndarray,
+            active: np.ndarray) -> None:
+    """Move, in each run b with ``need[b] >= 0``, the object in slot ``need[b]`` to a
+    uniformly drawn empty cell (no agent, no active object), chosen by ``u[b, slot]``.
+
+    ``obj`` (B, k) and ``active`` (B, k): object cells and which slots are in play;
+    ``obj`` is changed in place. The object to move sits on the agent's cell (it was
+    eaten, or it caught the agent), so at most one slot per run needs it.
+    """
+    rows = np.flatnonzero(need >= 0)
+    slot = need[rows]
+    n = rows.size
+    occupied = np.zeros((n, N_CELLS), bool)
+    occupied[np.arange(n), agent[rows]] = True
+    for j in range(obj.shape[1]):
+        occupied[np.arange(n), obj[rows, j]] |= active[rows, j]
+    free = ~occupied
+    rank = np.floor(u[rows, slot] * free.sum(axis=1)).astype(int)
+    obj[rows, slot] = np.argmax(np.cumsum(free, axis=1) > rank[:, None], axis=1)
+
+
+def step(cfg: GridWorldConfig, agent: np.ndarray, obj: np.ndarray, active: np.ndarray,
+         action: np.ndarray, t: int, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Advance B worlds by one step ``t`` (0-based within the episode).
+
+    Slots 0..k−2 of ``obj`` (B, k) hold foods, slot k−1 the predator; ``active`` (B, k)
+    marks slots in play; ``u`` (B, k) uniforms for respawns. ``obj`` changes in place.
+    Returns the agent's new cells (B,) and the individual rewards (B, k) (0 for padding).
+    """
+    agent = MOVE[agent, action]
+    k = obj.shape[1]
+    reward = np.zeros(obj.shape)
+    eaten = (obj[:, :-1] == agent[:, None]) & active[:, :-1]
+    if eaten.any():
+        reward[:, :-1] = eaten * cfg.food_reward
+        respawn(np.where(eaten.any(axis=1), eaten.argmax(axis=1), -1), u, agent, obj, active)
+    if t % 2 == 1:                      # the predator moves every other step
+        obj[:, -1] = CHASE[obj[:, -1], agent]
+    caught = obj[:, -1] == agent
+    reward[:, -1] = np.where(caught, 0.0, cfg.predator_reward)
+    if caught.any():
+        respawn(np.where(caught, k - 1, -1), u, agent, obj, active)
+    return agent, reward
+
+
 def true_rewards(cfg: GridWorldConfig) -> tuple[np.ndarray, np.ndarray]:
     """Expected individual rewards (625, 8) of a food module and of a predator module."""
     agent, obj = np.divmod(np.arange(N_STATES), N_CELLS)
@@ -138,7 +183,7 @@ def _transitions(cfg: GridWorldConfig) -> tuple[list, list]:
     return food, pred
 
 
-def optimal_q(cfg: GridWorldConfig, gamma: float, tol: float = 1e-9) -> tuple[np.ndarray, np.ndarray]:
+def optimal_q(cfg: GridWorldConfig, gamma: float, tol: float = 1e-7) -> tuple[np.ndarray, np.ndarray]:
     """Q* (625, 8) of a food module's and a predator module's own MDP, by value iteration
     of the Bellman optimality equation (Eq. 2) on the true rewards."""
     result = []

@@ -4,7 +4,6 @@ from __future__ import annotations
 import dataclasses
 import multiprocessing as mp
 import sys
-import time
 import warnings
 from pathlib import Path
 
@@ -30,11 +29,14 @@ def register(sub) -> None:
     parser.set_defaults(func=run)
 
 
-def _worker(cfg, runs, counter):
+def _worker(cfg, runs, counter, queue):
     def tick(n):
         with counter.get_lock():
             counter.value += n
-    return run_batch(cfg, runs, progress=tick)
+    try:
+        queue.put(("ok", run_batch(cfg, runs, progress=tick)))
+    except BaseException as exc:  # report, don't hang the parent
+        queue.put(("error", f"{type(exc).__name__}: {exc}"))
 
 
 def run_all(cfg: GridRunConfig, *, show_progress: bool = True) -> dict:
@@ -51,14 +53,30 @@ def run_all(cfg: GridRunConfig, *, show_progress: bool = True) -> dict:
     if workers == 1:
         results.update(run_batch(cfg, runs, progress=bar.update))
     else:
-        with ctx.Pool(workers) as pool:
-            pending = [pool.apply_async(_worker, (cfg, share, counter)) for share in shares]
-            while not all(p.ready() for p in pending):
-                time.sleep(0.2)
-                bar.n = counter.value
-                bar.refresh()
-            for p in pending:
-                results.update(p.get())
+        queue = ctx.Queue()
+        procs = [ctx.Process(target=_worker, args=(cfg, share, counter, queue), daemon=True)
+                 for share in shares]
+        for p in procs:
+            p.start()
+        try:
+            for _ in procs:
+                while True:
+                    try:
+                        status, payload = queue.get(timeout=0.25)
+                        break
+                    except Exception:  # queue.Empty: refresh the bar, check the workers
+                        bar.n = counter.value
+                        bar.refresh()
+                        if not any(p.is_alive() for p in procs) and queue.empty():
+                            raise RuntimeError("a grid-world worker died") from None
+                if status != "ok":
+                    raise RuntimeError(f"grid-world worker failed: {payload}")
+                results.update(payload)
+        finally:
+            for p in procs:
+                if p.is_alive():
+                    p.terminate()
+                p.join()
         bar.n = total
     bar.close()
     return results
@@ -70,7 +88,8 @@ def summarise(cfg: GridRunConfig, results: dict) -> dict:
     k = cfg.world.n_active
     out = {"config": dataclasses.asdict(cfg), "eval_episodes": evals.tolist(),
            "max_active_modules": k, "curves": {}, "final": {}, "early": {}, "mean": {},
-           "converges": {}}
+           "converges": {}, "mean_estimate_on_paid": {},
+           "configured_reward": {"food": cfg.food_reward, "predator": cfg.predator_reward}}
     for name in cfg.learners:
         rule = credit.make_rule(name)
         with warnings.catch_warnings():
@@ -78,8 +97,11 @@ def summarise(cfg: GridRunConfig, results: dict) -> dict:
             out["converges"][name] = credit.check_convergence(rule, k)
         per_seed = [results[(name, s)] for s in range(cfg.seeds)]
         out["curves"][name] = {c: [r[c].tolist() for r in per_seed] for c in CURVES}
+        out["mean_estimate_on_paid"][name] = {
+            kind: mean_ci95([r["mean_estimate_on_paid"][kind] for r in per_seed])
+            for kind in ("food", "predator")}
         for block, pick in (("final", _last_tenth), ("early", _first_tenth), ("mean", _all)):
-            out[block][name] = {c: mean_ci95([pick(r[c], c)for r in per_seed]) for c in CURVES}
+            out[block][name] = {c: mean_ci95([pick(r[c], c) for r in per_seed]) for c in CURVES}
     return out
 
 

@@ -25,9 +25,9 @@ DEFAULT_LEARNERS = ("beta=0.01", "beta=0.1", "beta=0.2", "beta=0.5", "variance",
 class GridRunConfig:
     """Options of ``walter gridworld``."""
 
-    episodes: int = 3000
+    episodes: int = 10000
     """episodes per run (Δ = 50 steps each)"""
-    seeds: int = 8
+    seeds: int = 5
     """independent seeds per learner (confidence intervals are over seeds)"""
     learners: tuple[str, ...] = DEFAULT_LEARNERS
     """credit rules to compare: beta=<float>, variance, oracle, naive"""
@@ -35,9 +35,10 @@ class GridRunConfig:
     """reward of eating a food"""
     predator_reward: float = 0.5
     """reward of every step not caught by the predator"""
-    active_foods: tuple[int, ...] = (3,)
-    """numbers of foods present per episode, one drawn uniformly (paper: 3; e.g. 1,2,3
-    makes the food/predator split identifiable, see README)"""
+    active_foods: tuple[int, ...] = (1, 2, 3)
+    """numbers of foods present per episode, one drawn uniformly each episode. The paper
+    always has 3, which leaves the food/predator split of G unidentifiable (README);
+    pass 3 for the paper's exact protocol"""
     reward_noise: float = 0.0
     """s.d. of Gaussian noise added to the reward signal the learners receive"""
     seed: int = 0
@@ -115,18 +116,31 @@ class GridLearners:
         self.r_hat = np.zeros((B, M, self.P))
         self.visits = np.zeros((B, M, self.P))
         self.rngs = [np.random.default_rng(run_seed(cfg, name, s)) for name, s in self.runs]
-        self.groups: list[tuple[slice, credit.CreditRule]] = []
-        v = gw.GridWorldConfig().episode_steps / (1 - 1 / 5)   # footnote 4: foods and predators on 1/5 of episodes
-        for name in dict.fromkeys(n for n, _ in self.runs):
-            rows = [i for i, (n, _) in enumerate(self.runs) if n == name]
-            rule = credit.make_rule(name, expected_on_steps=v)
-            rule.reset((len(rows), M, self.P))
-            self.groups.append((slice(rows[0], rows[-1] + 1), rule))
+        self.groups = self._make_groups()
         food_r, pred_r = gw.true_rewards(self.world)
         self.true_r = np.concatenate([np.tile(food_r.reshape(1, -1), (gw.N_FOODS, 1)),
                                       np.tile(pred_r.reshape(1, -1), (gw.N_PREDATORS, 1))])
         self.q_star = None
         self.episode = 0
+
+    def _make_groups(self) -> list[tuple[slice, credit.CreditRule]]:
+        """Contiguous row blocks sharing one rule object; all constant-β runs share one."""
+        v = self.world.episode_steps / (1 - 1 / 5)  # footnote 4: each food/predator is on in 1/5 of episodes
+        rules = [credit.make_rule(name, expected_on_steps=v) for name, _ in self.runs]
+        groups, start = [], 0
+        for b in range(1, len(rules) + 1):
+            same = b < len(rules) and (
+                type(rules[b]) is type(rules[start])
+                and (isinstance(rules[b], credit.ConstantBeta) or self.runs[b][0] == self.runs[start][0]))
+            if same:
+                continue
+            rule = rules[start]
+            if isinstance(rule, credit.ConstantBeta):
+                rule = credit.ConstantBeta.stacked([r.beta for r in rules[start:b]])
+            rule.reset((b - start, self.M, self.P))
+            groups.append((slice(start, b), rule))
+            start = b
+        return groups
 
     # -- one episode ------------------------------------------------------------------
     def _draw_episode(self):
@@ -157,21 +171,6 @@ class GridLearners:
         q_sum = (q_rows * active[:, :, None]).sum(axis=1)
         return sample_actions(softmax_probs(q_sum, tau), uniforms), states
 
-    def _respawn(self, need, u, agent, obj, active):
-        """Move each object j with ``need[:, j]`` to a uniformly drawn empty cell."""
-        for j in range(obj.shape[1]):
-            rows = np.flatnonzero(need[:, j])
-            if rows.size == 0:
-                continue
-            occupied = np.zeros((rows.size, gw.N_CELLS), bool)
-            occupied[np.arange(rows.size), agent[rows]] = True
-            for jj in range(obj.shape[1]):
-                if jj != j:
-                    occupied[np.arange(rows.size), obj[rows, jj]] |= active[rows, jj]
-            free = ~occupied
-            rank = np.floor(u[rows, j] * free.sum(axis=1)).astype(int)
-            obj[rows, j] = np.argmax(np.cumsum(free, axis=1) > rank[:, None], axis=1)
-
     def run_episode(self) -> np.ndarray:
         """Play one episode in every run, learning as it goes; returns true G per step (B,)."""
         cfg, world = self.cfg, self.world
@@ -183,22 +182,7 @@ class GridLearners:
         total = np.zeros(self.B)
         k = world.n_active
         for t in range(world.episode_steps):
-            agent = gw.MOVE[agent, action]
-            eaten = (obj[:, :-1] == agent[:, None]) & active[:, :-1]
-            reward = np.empty((self.B, k))
-            reward[:, :-1] = eaten * world.food_reward
-            eaten_full = np.zeros((self.B, k), bool)
-            eaten_full[:, :-1] = eaten
-            if eaten.any():
-                self._respawn(eaten_full, u[:, t + 1, 1:], agent, obj, active)
-            if t % 2 == 1:
-                obj[:, -1] = gw.CHASE[obj[:, -1], agent]
-            caught = obj[:, -1] == agent
-            reward[:, -1] = np.where(caught, 0.0, world.predator_reward)
-            if caught.any():
-                need = np.zeros((self.B, k), bool)
-                need[:, -1] = caught
-                self._respawn(need, u[:, t + 1, 1:], agent, obj, active)
+            agent, reward = gw.step(world, agent, obj, active, action, t, u[:, t + 1, 1:])
             G_true = reward.sum(axis=1)
             total += G_true
             next_action, next_states = self._policy(mods, obj, agent, active, tau, u[:, t + 1, 0])
@@ -233,6 +217,17 @@ class GridLearners:
         return r_err, q_err
 
 
+    def mean_estimates(self) -> dict[str, np.ndarray]:
+        """Visit-weighted mean r̂ over visited pairs where the true reward is paid
+        (food: the eating moves; predator: pairs with a positive expected reward),
+        per run (B,) — to compare against the configured rewards."""
+        out = {}
+        for name, mods in (("food", slice(0, gw.N_FOODS)), ("predator", slice(gw.N_FOODS, None))):
+            paid = (self.true_r[mods] > 0)[None] * self.visits[:, mods]
+            out[name] = (paid * self.r_hat[:, mods]).sum(axis=(1, 2)) / np.maximum(paid.sum(axis=(1, 2)), 1)
+        return out
+
+
 def run_batch(cfg: GridRunConfig, runs: list[tuple[str, int]],
               progress: Callable[[int], None] | None = None) -> dict:
     """Run ``runs`` to the end; returns curves keyed by (learner, seed index)."""
@@ -251,6 +246,8 @@ def run_batch(cfg: GridRunConfig, runs: list[tuple[str, int]],
         reward[episode] = batch.run_episode()
         if progress is not None:
             progress(1)
+    means = batch.mean_estimates()
     return {run: {"reward_per_step": reward[:, b], "rms_reward_error": r_err[:, b],
-                  "rms_value_error": q_err[:, b]}
+                  "rms_value_error": q_err[:, b],
+                  "mean_estimate_on_paid": {k: float(v[b]) for k, v in means.items()}}
             for b, run in enumerate(batch.runs)}

@@ -1,0 +1,107 @@
+"""The grid-world runner and ``walter gridworld`` end to end (small runs)."""
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from tools.gridworld import GridRunConfig, run_batch
+
+
+def walter(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "tools", *args], capture_output=True, text=True, cwd=cwd)
+
+
+def test_same_seed_same_curves_whatever_the_batch():
+    cfg = GridRunConfig(episodes=6, seeds=2, eval_points=3, learners=("beta=0.1", "variance", "oracle"))
+    alone = run_batch(cfg, [("variance", 1)])
+    together = run_batch(cfg, [("beta=0.1", 0), ("variance", 1), ("oracle", 0)])
+    again = run_batch(cfg, [("variance", 1)])
+    for key in ("reward_per_step", "rms_reward_error", "rms_value_error"):
+        np.testing.assert_array_equal(alone[("variance", 1)][key], together[("variance", 1)][key])
+        np.testing.assert_array_equal(alone[("variance", 1)][key], again[("variance", 1)][key])
+    other = run_batch(GridRunConfig(episodes=6, seed=5, eval_points=3, learners=("variance",)), [("variance", 1)])
+    assert not np.array_equal(other[("variance", 1)]["reward_per_step"], alone[("variance", 1)]["reward_per_step"])
+
+
+@pytest.mark.slow
+def test_estimates_track_the_configured_rewards():
+    """With varied task combinations the learned r̂ on paid pairs follow the configured
+    food and predator rewards — swapped magnitudes give swapped estimates."""
+    means = {}
+    for food, pred in ((1.0, 0.5), (0.3, 2.0)):
+        cfg = GridRunConfig(episodes=1500, seeds=1, eval_points=2, learners=("variance",),
+                            food_reward=food, predator_reward=pred, active_foods=(1, 2, 3))
+        means[(food, pred)] = run_batch(cfg, [("variance", 0)])[("variance", 0)]["mean_estimate_on_paid"]
+    a, b = means[(1.0, 0.5)], means[(0.3, 2.0)]
+    assert a["food"] > a["predator"] and b["predator"] > b["food"]
+    assert b["predator"] > 2.5 * a["predator"]
+    assert a["food"] > 1.5 * b["food"]
+    assert abs(a["food"] - 1.0) < 0.5 and abs(b["predator"] - 2.0) < 0.5
+
+
+def test_cli_writes_metrics_figure_and_recording(tmp_path):
+    out = tmp_path / "gw"
+    res = walter("gridworld", "--episodes", "20", "--seeds", "2", "--learners", "beta=0.1,naive,oracle",
+                 "--eval-points", "4", "--out", str(out))
+    assert res.returncode == 0, res.stderr
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert set(metrics["final"]) == {"beta=0.1", "naive", "oracle"}
+    for block in ("final", "early"):
+        entry = metrics[block]["beta=0.1"]["rms_reward_error"]
+        assert set(entry) == {"mean", "ci95"} and np.isfinite(entry["mean"])
+    assert len(metrics["curves"]["oracle"]["reward_per_step"]) == 2
+    assert len(metrics["curves"]["oracle"]["reward_per_step"][0]) == 20
+    assert (out / "fig6.png").stat().st_size > 10_000
+    from tools.rrd_read import read_rrd
+    rec = read_rrd(out / "run.rrd")
+    paths = rec.entity_paths()
+    assert any(p.endswith("gridworld/naive/rms_reward_error") for p in paths)
+    x, y = rec.scalars("gridworld/oracle/reward_per_step", timeline="episode")
+    assert len(x) == 20
+    np.testing.assert_allclose(y, np.mean(metrics["curves"]["oracle"]["reward_per_step"], axis=0))
+
+
+def test_beta_half_is_flagged(tmp_path):
+    res = walter("gridworld", "--episodes", "3", "--seeds", "1", "--learners", "beta=0.5",
+                 "--eval-points", "2", "--out", str(tmp_path / "o"))
+    assert res.returncode == 0, res.stderr
+    assert "beta=0.5" in res.stderr and "(k - 1) * beta" in res.stderr
+    metrics = json.loads((tmp_path / "o" / "metrics.json").read_text())
+    assert metrics["converges"]["beta=0.5"] is False
+
+
+@pytest.mark.parametrize("args, needle", [
+    (["--learners", "beta=0.1,magic"], "magic"),
+    (["--learners", "beta=0"], "beta=0"),
+    (["--learners", "beta=-0.2"], "beta=-0.2"),
+    (["--episodes", "0"], "episodes"),
+    (["--episodes", "-3"], "episodes"),
+    (["--seeds", "0"], "seeds"),
+    (["--reward-noise", "-1"], "reward_noise"),
+    (["--episodes", "ten"], "episodes"),
+    (["--bogus-option", "1"], "bogus"),
+])
+def test_bad_input_is_one_line_exit_2_nothing_written(tmp_path, args, needle):
+    out = tmp_path / "never"
+    res = walter("gridworld", *args, "--out", str(out))
+    assert res.returncode == 2
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and needle in lines[0], res.stderr
+    assert "Traceback" not in res.stderr
+    assert not out.exists()
+
+
+def test_unwritable_out_is_one_line_exit_2(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    res = walter("gridworld", "--episodes", "2", "--out", str(blocker / "sub"))
+    assert res.returncode == 2 and len(res.stderr.strip().splitlines()) == 1
+    assert "--out" in res.stderr
+    if os.geteuid() != 0:   # root ignores directory permissions
+        ro = tmp_path / "ro"
+        ro.mkdir(mode=0o500)
+        res = walter("gridworld", "--episodes", "2", "--out", str(ro))
+        assert res.returncode == 2 and not any(ro.iterdir())
