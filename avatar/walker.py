@@ -1,0 +1,280 @@
+"""The avatar: dm_control's CMU humanoid walking kinematically on heading commands.
+
+Frames: world z up, ground z = 0, heading 0 = +x, counter-clockwise positive. The CMU
+humanoid's local frame is y-up, z-forward; ``UPRIGHT_QUAT`` (dm_control's
+``walker.upright_pose``) stands it up facing +x.
+
+Motion is purely kinematic: every call sets the free joint and the gait joints' qpos,
+zeroes the walker's qvel and runs ``mj_forward``. Nothing relies on ``physics.step``. If a
+Task steps the physics (composer does, ``n_sub_steps`` times per control step), gravity
+and contacts move the body; the Task must then call ``Avatar.apply_pose(physics)`` in its
+``after_step`` (or ``after_substep``) hook to re-impose the avatar's state, which lives
+in the ``Avatar`` object (``xy``/heading/gait phase/gaze), not in the physics.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import mujoco
+import numpy as np
+from dm_control.locomotion.walkers import cmu_humanoid
+
+from avatar import gait
+
+WALKER_GEOM_GROUP = 2
+"""Geom group of every walker geom; the egocentric render disables it (and group 1)."""
+UPRIGHT_QUAT = np.array([0.859, 1.0, 1.0, 0.859]) / np.linalg.norm([0.859, 1.0, 1.0, 0.859])
+"""Root quaternion (w, x, y, z) that stands the humanoid upright facing +x."""
+_FOOT_GEOM_MARKERS = ("foot", "toes")
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class AvatarConfig:
+    """How the avatar walks and looks."""
+
+    speed_m_s: float = 1.3
+    """Walking speed along the heading, metres per second."""
+    step_s: float = 0.3
+    """Duration of one decision step, seconds."""
+    heading_noise_var_deg2: float = 1.0
+    """Variance of the Gaussian noise added to each heading change, deg^2."""
+    ego_pitch_deg: float = -20.0
+    """Default gaze pitch of the egocentric camera (negative = looking down), degrees."""
+    stride_period_s: float = 1.1
+    """Duration of one gait cycle (two steps), seconds."""
+    path_substeps: int = 10
+    """Number of sub-intervals of the root path returned per decision step."""
+    body_radius_m: float = 0.25
+    """Radius of the avatar's ground footprint used for intersections, metres."""
+    head_follow_fraction: float = 0.5
+    """Fraction of a gaze shift done by turning the head (the eye camera does the rest)."""
+
+    def __post_init__(self) -> None:
+        positive = ("speed_m_s", "step_s", "stride_period_s", "body_radius_m")
+        for name in positive:
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"{name}={value!r}: must be a finite number > 0")
+        if not (math.isfinite(self.heading_noise_var_deg2) and self.heading_noise_var_deg2 >= 0):
+            raise ValueError(
+                f"heading_noise_var_deg2={self.heading_noise_var_deg2!r}: must be finite and >= 0")
+        if not -89.0 <= self.ego_pitch_deg <= 89.0:
+            raise ValueError(f"ego_pitch_deg={self.ego_pitch_deg!r}: must be in [-89, 89]")
+        if self.path_substeps < 1:
+            raise ValueError(f"path_substeps={self.path_substeps!r}: must be an integer >= 1")
+        if not 0.0 <= self.head_follow_fraction <= 1.0:
+            raise ValueError(
+                f"head_follow_fraction={self.head_follow_fraction!r}: must be in [0, 1]")
+
+
+@dataclasses.dataclass(frozen=True)
+class StepInfo:
+    """What one decision step did."""
+
+    heading_change_deg: float
+    """Actual heading change applied (command + noise), degrees, positive = left."""
+    path_xy: np.ndarray
+    """(path_substeps + 1, 2) float64 world root ground positions, start to end."""
+
+
+def wrap_angle(angle_rad: float) -> float:
+    """Wrap an angle to (-pi, pi]."""
+    wrapped = (angle_rad + math.pi) % (2.0 * math.pi) - math.pi
+    return math.pi if wrapped == -math.pi else wrapped
+
+
+def _yaw_quat(yaw_rad: float) -> np.ndarray:
+    return np.array([math.cos(yaw_rad / 2), 0.0, 0.0, math.sin(yaw_rad / 2)])
+
+
+def _quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    out = np.empty(4)
+    mujoco.mju_mulQuat(out, a, b)
+    return out
+
+
+def camera_rotation(forward_world: np.ndarray) -> np.ndarray:
+    """(3, 3) world-from-camera rotation of a camera looking along ``forward_world``.
+
+    MuJoCo camera axes: x right, y up, looking along -z; no roll (x stays horizontal).
+    """
+    f = np.asarray(forward_world, dtype=np.float64)
+    f = f / np.linalg.norm(f)
+    right = np.cross(f, [0.0, 0.0, 1.0])
+    if np.linalg.norm(right) < 1e-6:  # looking straight up/down: any horizontal right
+        right = np.array([0.0, -1.0, 0.0])
+    right /= np.linalg.norm(right)
+    up = np.cross(right, f)
+    return np.stack([right, up, -f], axis=1)
+
+
+class Avatar:
+    """The CMU humanoid walking kinematically; attach ``walker`` to an arena first."""
+
+    def __init__(self, config: AvatarConfig = AvatarConfig()) -> None:
+        self.config = config
+        self.walker = cmu_humanoid.CMUHumanoidPositionControlledV2020(name="walker")
+        for geom in self.walker.mjcf_model.find_all("geom"):
+            geom.group = WALKER_GEOM_GROUP
+        self._joints = [self.walker.mjcf_model.find("joint", name) for name in gait.GAIT_JOINTS]
+        self._foot_geoms = [g for g in self.walker.mjcf_model.find_all("geom")
+                            if any(m in (g.name or "") for m in _FOOT_GEOM_MARKERS)]
+        head = self.walker.egocentric_camera.parent
+        self._head_joints = {name: head.find("joint", name) for name in ("headrx", "headry")}
+        self._xy = np.zeros(2)
+        self._heading_rad = 0.0
+        self._phase = 0.0
+        self._amplitude = 0.0
+        self._gaze_target: np.ndarray | None = None
+
+    @property
+    def body_radius_m(self) -> float:
+        """Radius of the avatar's ground footprint, metres."""
+        return self.config.body_radius_m
+
+    @property
+    def gait_phase(self) -> float:
+        """Current gait phase in [0, 1) (0 = left heel strike)."""
+        return self._phase
+
+    # --- state -----------------------------------------------------------------------
+    def reset(self, physics, *, xy: np.ndarray, heading_rad: float) -> None:
+        """Stand upright (feet together, arms down) at world ``xy`` (2,) facing ``heading_rad``."""
+        xy = np.asarray(xy, dtype=np.float64)
+        if xy.shape != (2,) or not np.all(np.isfinite(xy)):
+            raise ValueError(f"xy={xy!r}: must be a finite array of shape (2,)")
+        if not math.isfinite(heading_rad):
+            raise ValueError(f"heading_rad={heading_rad!r}: must be finite")
+        self._xy = xy.copy()
+        self._heading_rad = wrap_angle(float(heading_rad))
+        self._phase = 0.0
+        self._amplitude = 0.0
+        self._gaze_target = None
+        self.apply_pose(physics)
+
+    def step(self, physics, heading_change_deg: float, rng: np.random.Generator) -> StepInfo:
+        """One decision step: turn by the command + N(0, var) noise, then walk step_s.
+
+        The turn happens at the start of the step; the root then moves
+        ``speed_m_s * step_s`` metres in a straight line along the new heading while the
+        gait advances by ``step_s / stride_period_s`` cycles. Ends with ``apply_pose``.
+        """
+        if not math.isfinite(heading_change_deg):
+            raise ValueError(f"heading_change_deg={heading_change_deg!r}: must be finite")
+        cfg = self.config
+        noise_deg = rng.normal(0.0, math.sqrt(cfg.heading_noise_var_deg2))
+        actual_deg = float(heading_change_deg + noise_deg)
+        self._heading_rad = wrap_angle(self._heading_rad + math.radians(actual_deg))
+        direction = np.array([math.cos(self._heading_rad), math.sin(self._heading_rad)])
+        fractions = np.linspace(0.0, 1.0, cfg.path_substeps + 1)[:, None]
+        path = self._xy + fractions * (cfg.speed_m_s * cfg.step_s) * direction
+        self._xy = path[-1].copy()
+        self._phase = (self._phase + cfg.step_s / cfg.stride_period_s) % 1.0
+        self._amplitude = 1.0
+        self.apply_pose(physics)
+        return StepInfo(heading_change_deg=actual_deg, path_xy=path)
+
+    def apply_pose(self, physics) -> None:
+        """Impose the avatar's kinematic state on ``physics``; zero its qvel; mj_forward.
+
+        Sets the gait joints for the current phase, places the root at ``xy`` facing the
+        heading with the pelvis height chosen so the lowest foot point is at z = 0, turns
+        the head/eye camera to the current gaze, then ``physics.forward()``.
+        """
+        physics.bind(self._joints).qpos = gait.joint_vector(self._phase, self._amplitude)
+        physics.bind(self._joints).qvel = 0.0
+        quat = _quat_mul(_yaw_quat(self._heading_rad), UPRIGHT_QUAT)
+        position = np.array([self._xy[0], self._xy[1], 1.0])
+        self.walker.set_pose(physics, position=position, quaternion=quat)
+        self.walker.set_velocity(physics, velocity=np.zeros(3), angular_velocity=np.zeros(3))
+        self._set_head_joints(physics, self._gaze_direction(physics, kinematics=True))
+        mujoco.mj_kinematics(physics.model.ptr, physics.data.ptr)
+        position[2] -= self._lowest_foot_z(physics)
+        self.walker.set_pose(physics, position=position, quaternion=quat)
+        mujoco.mj_kinematics(physics.model.ptr, physics.data.ptr)
+        self._aim_camera(physics, self._gaze_direction(physics, kinematics=False))
+        physics.forward()
+
+    def _lowest_foot_z(self, physics) -> float:
+        """Lowest world z of the foot and toe geoms (capsules/spheres), metres."""
+        geoms = physics.bind(self._foot_geoms)
+        z = geoms.xpos[:, 2]
+        axis_z = np.abs(geoms.xmat[:, 8])  # z component of each geom's local z axis
+        half_length = np.where(geoms.type == mujoco.mjtGeom.mjGEOM_CAPSULE, geoms.size[:, 1], 0.0)
+        return float(np.min(z - axis_z * half_length - geoms.size[:, 0]))
+
+    # --- queries ---------------------------------------------------------------------
+    def xy(self, physics) -> np.ndarray:
+        """(2,) float64 world ground position of the root (pelvis projected to z = 0)."""
+        return physics.bind(self.walker.root_body).xpos[:2].copy()
+
+    def heading_rad(self, physics) -> float:
+        """World yaw of the walking direction (root local +z), 0 = +x, CCW positive."""
+        rot = physics.bind(self.walker.root_body).xmat.reshape(3, 3)
+        return math.atan2(rot[1, 2], rot[0, 2])
+
+    def head_xyz(self, physics) -> np.ndarray:
+        """(3,) float64 world position of the egocentric camera, metres."""
+        return physics.bind(self.walker.egocentric_camera).xpos.copy()
+
+    def geom_ids(self, physics) -> np.ndarray:
+        """(n,) int array of the MuJoCo geom ids of all walker geoms."""
+        return np.asarray(physics.bind(self.walker.mjcf_model.find_all("geom")).element_id)
+
+    def camera_id(self, physics) -> int:
+        """MuJoCo id of the egocentric camera."""
+        return int(physics.bind(self.walker.egocentric_camera).element_id)
+
+    # --- gaze ------------------------------------------------------------------------
+    def look_at(self, physics, target_xyz: np.ndarray) -> None:
+        """Point the head and eye camera so its optical axis passes through ``target_xyz``.
+
+        The gaze stays on that world point through later steps until ``look_ahead``.
+        """
+        target = np.asarray(target_xyz, dtype=np.float64)
+        if target.shape != (3,) or not np.all(np.isfinite(target)):
+            raise ValueError(f"target_xyz={target!r}: must be a finite array of shape (3,)")
+        self._gaze_target = target.copy()
+        self.apply_pose(physics)
+
+    def look_ahead(self, physics) -> None:
+        """Default gaze: along the heading, pitched ``ego_pitch_deg``, no roll."""
+        self._gaze_target = None
+        self.apply_pose(physics)
+
+    def _gaze_direction(self, physics, *, kinematics: bool) -> np.ndarray:
+        """(3,) unit world gaze direction from the eye to the current gaze target."""
+        if self._gaze_target is None:
+            pitch = math.radians(self.config.ego_pitch_deg)
+            h = self._heading_rad
+            return np.array([math.cos(h) * math.cos(pitch), math.sin(h) * math.cos(pitch),
+                             math.sin(pitch)])
+        if kinematics:  # eye position is only approximately known before the root is placed
+            mujoco.mj_kinematics(physics.model.ptr, physics.data.ptr)
+        delta = self._gaze_target - self.head_xyz(physics)
+        norm = np.linalg.norm(delta)
+        if norm < 1e-6:
+            return self._gaze_direction_ahead()
+        return delta / norm
+
+    def _gaze_direction_ahead(self) -> np.ndarray:
+        h = self._heading_rad
+        return np.array([math.cos(h), math.sin(h), 0.0])
+
+    def _set_head_joints(self, physics, direction: np.ndarray) -> None:
+        """Turn the head part of the way (``head_follow_fraction``) towards ``direction``."""
+        frac = self.config.head_follow_fraction
+        yaw = wrap_angle(math.atan2(direction[1], direction[0]) - self._heading_rad)
+        pitch = math.asin(float(np.clip(direction[2], -1.0, 1.0)))
+        physics.bind(self._head_joints["headry"]).qpos = np.clip(frac * yaw, -0.52, 0.52)
+        physics.bind(self._head_joints["headrx"]).qpos = np.clip(-frac * pitch, -0.34, 0.78)
+
+    def _aim_camera(self, physics, direction: np.ndarray) -> None:
+        """Set the eye camera's head-relative orientation so it looks along ``direction``."""
+        head = physics.bind(self.walker.egocentric_camera.parent)
+        rot_head = head.xmat.reshape(3, 3)
+        rot_local = rot_head.T @ camera_rotation(direction)
+        quat = np.empty(4)
+        mujoco.mju_mat2Quat(quat, rot_local.reshape(-1))
+        physics.bind(self.walker.egocentric_camera).quat = quat
