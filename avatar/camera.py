@@ -166,13 +166,14 @@ def _render_free_camera(physics, camera: mujoco.MjvCamera, width: int, height: i
 
 
 def render_third_person(physics, avatar: Avatar, *, width: int = 320, height: int = 240,
-                        distance_m: float = 4.0, azimuth_offset_deg: float = 150.0,
+                        distance_m: float = 4.0, view_from_deg: float = 150.0,
                         elevation_deg: float = -12.0,
                         renderer: mujoco.Renderer | None = None) -> np.ndarray:
     """(H, W, 3) uint8 RGB view of the avatar from behind and to its side.
 
-    The camera looks at the pelvis from ``distance_m``; ``azimuth_offset_deg`` is measured
-    from the walking direction (180 = straight behind, 90 = from the left side). Pass a
+    The camera looks at the pelvis from ``distance_m``, placed in the direction
+    ``view_from_deg`` from the avatar, measured from the walking direction CCW
+    (180 = straight behind, 90 = from the left side, 0 = from the front). Pass a
     ``renderer`` of the same size to avoid creating a GL context per frame.
     """
     camera = mujoco.MjvCamera()
@@ -180,7 +181,8 @@ def render_third_person(physics, avatar: Avatar, *, width: int = 320, height: in
     pelvis = physics.bind(avatar.walker.root_body).xpos
     camera.lookat[:] = [pelvis[0], pelvis[1], 0.9]
     camera.distance = distance_m
-    camera.azimuth = math.degrees(avatar.heading_rad(physics)) + azimuth_offset_deg
+    # MuJoCo's azimuth is the viewing direction: opposite to where the camera sits.
+    camera.azimuth = math.degrees(avatar.heading_rad(physics)) + view_from_deg + 180.0
     camera.elevation = elevation_deg
     return _render_free_camera(physics, camera, width, height, renderer)
 

@@ -26,6 +26,8 @@ NEUTRAL_POSE: dict[str, float] = {
     "lhumerusrz": 1.39, "lhumerusrx": -0.367,
     "rhumerusrz": -1.39, "rhumerusrx": -0.367,
     "lradiusrx": 0.25, "rradiusrx": 0.25,
+    "lhandrx": 0.5, "rhandrx": 0.5,
+    "lowerbackrx": -0.16,
 }
 
 # qpos = neutral + sign * anatomical angle, per side ("l" / "r").

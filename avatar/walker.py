@@ -117,7 +117,9 @@ class Avatar:
         self.walker = cmu_humanoid.CMUHumanoidPositionControlledV2020(name="walker")
         for geom in self.walker.mjcf_model.find_all("geom"):
             geom.group = WALKER_GEOM_GROUP
-        self._joints = [self.walker.mjcf_model.find("joint", name) for name in gait.GAIT_JOINTS]
+        self._joints = self.walker.mjcf_model.find_all("joint")
+        names = [joint.name for joint in self._joints]
+        self._gait_index = np.array([names.index(name) for name in gait.GAIT_JOINTS])
         self._foot_geoms = [g for g in self.walker.mjcf_model.find_all("geom")
                             if any(m in (g.name or "") for m in _FOOT_GEOM_MARKERS)]
         head = self.walker.egocentric_camera.parent
@@ -178,12 +180,15 @@ class Avatar:
     def apply_pose(self, physics) -> None:
         """Impose the avatar's kinematic state on ``physics``; zero its qvel; mj_forward.
 
-        Sets the gait joints for the current phase, places the root at ``xy`` facing the
+        Sets every walker joint (gait joints for the current phase, others 0), places the root at ``xy`` facing the
         heading with the pelvis height chosen so the lowest foot point is at z = 0, turns
         the head/eye camera to the current gaze, then ``physics.forward()``.
         """
-        physics.bind(self._joints).qpos = gait.joint_vector(self._phase, self._amplitude)
-        physics.bind(self._joints).qvel = 0.0
+        qpos = np.zeros(len(self._joints))
+        qpos[self._gait_index] = gait.joint_vector(self._phase, self._amplitude)
+        joints = physics.bind(self._joints)
+        joints.qpos = qpos
+        joints.qvel = 0.0
         quat = _quat_mul(_yaw_quat(self._heading_rad), UPRIGHT_QUAT)
         position = np.array([self._xy[0], self._xy[1], 1.0])
         self.walker.set_pose(physics, position=position, quaternion=quat)
