@@ -35,6 +35,9 @@ def build_floor_physics(avatar: Avatar, *, n_props: int = 0, rng: np.random.Gene
         raise ValueError("rng=None: an np.random.Generator is needed to place props")
     arena = floors.Floor(size=(length_m + 10.0, length_m + 10.0))
     arena.mjcf_model.visual.headlight.ambient = (0.4, 0.4, 0.4)
+    arena.mjcf_model.asset.add("texture", name="sky", type="skybox", builtin="gradient",
+                               rgb1=(0.55, 0.75, 0.95), rgb2=(0.85, 0.92, 1.0),
+                               width=64, height=64)
     for i in range(n_props):
         kind, rgba = ("litter", LITTER_RGBA) if i % 2 else ("obstacle", OBSTACLE_RGBA)
         x = rng.uniform(2.0, length_m)
