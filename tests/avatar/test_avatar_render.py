@@ -50,8 +50,9 @@ def test_ego_render_shows_the_world_not_black():
     rgb = ego.render()
     assert rgb.shape == (96, 128, 3) and rgb.dtype == np.uint8
     assert rgb.mean() > 20 and rgb.std() > 10
-    # Looking down 20 deg: the lower half (ground) is brighter than a black sky.
-    assert rgb[48:].mean() > rgb[:10].mean()
+    # Looking down 20 deg: ground at the bottom, sky at the top, in different colours.
+    bottom, top = rgb[70:].reshape(-1, 3).mean(0), rgb[:8].reshape(-1, 3).mean(0)
+    assert np.abs(bottom - top).max() > 30
     ego.close()
 
 
