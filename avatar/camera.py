@@ -60,7 +60,8 @@ def _fast_mjcf(root) -> None:
         light.castshadow = False
 
 
-def _fast_scene_flags(renderer: mujoco.Renderer) -> None:
+def fast_scene_flags(renderer: mujoco.Renderer) -> None:
+    """Turn off the shadow and reflection passes of ``renderer``'s scene (persistent)."""
     renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
     renderer.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = 0
 
@@ -87,7 +88,7 @@ class EgoCamera:
         self._avatar = avatar
         self._camera_id = avatar.camera_id(physics)
         self._renderer = mujoco.Renderer(physics.model.ptr, height=height, width=width)
-        _fast_scene_flags(self._renderer)
+        fast_scene_flags(self._renderer)
         self._option = scene_option(hide_walker=True)
         self.width, self.height = width, height
         self.depth_enabled, self.segmentation_enabled = depth, segmentation
@@ -156,7 +157,7 @@ def _render_free_camera(physics, camera: mujoco.MjvCamera, width: int, height: i
     own = renderer is None
     renderer = renderer or mujoco.Renderer(physics.model.ptr, height=height, width=width)
     try:
-        _fast_scene_flags(renderer)
+        fast_scene_flags(renderer)
         renderer.update_scene(physics.data.ptr, camera=camera,
                               scene_option=scene_option(hide_walker=False))
         return renderer.render()
