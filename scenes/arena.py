@@ -53,19 +53,31 @@ class SidewalkArena(composer.Arena):
         self._frames: dict[str, list] = {"litter": [], "obstacle": []}
         self._pieces: list = []
         visual = self._mjcf_root.visual
-        visual.headlight.ambient = (0.45, 0.45, 0.45)
-        visual.headlight.diffuse = (0.5, 0.5, 0.5)
+        visual.headlight.ambient = (0.3, 0.3, 0.3)
+        visual.headlight.diffuse = (0.3, 0.3, 0.3)
+        visual.headlight.specular = (0.0, 0.0, 0.0)
         visual.map.znear = 0.01
         visual.map.zfar = 200.0
         self._mjcf_root.statistic.extent = 10.0  # fixes znear/zfar scale for any scene size
         self._layout: layout_lib.Layout | None = None
+        self._fixed_layout: layout_lib.Layout | None = None
         self.regenerate(np.random.RandomState(self._spec.seed))
 
     # --- regeneration ----------------------------------------------------------------
     def regenerate(self, random_state: np.random.RandomState) -> None:
-        """Draw a new layout from ``random_state`` and rebuild walkway and props."""
+        """Draw a new layout from ``random_state`` and rebuild walkway and props.
+
+        With a fixed layout (``fix_layout``) that layout is rebuilt instead.
+        """
         rng = np.random.default_rng(random_state.randint(0, 2**32, size=4))
-        self.set_layout(layout_lib.generate_layout(self._spec.layout, rng))
+        layout = self._fixed_layout or layout_lib.generate_layout(self._spec.layout, rng)
+        self.set_layout(layout)
+
+    def fix_layout(self, layout: layout_lib.Layout | None) -> None:
+        """Use ``layout`` for every following episode (``None``: draw one per episode)."""
+        self._fixed_layout = layout
+        if layout is not None:
+            self.set_layout(layout)
 
     def set_layout(self, layout: layout_lib.Layout) -> None:
         """Rebuild the MJCF for a given layout (walkway pieces, ground, prop frames)."""

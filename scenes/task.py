@@ -86,8 +86,10 @@ class WalkwayTask(composer.Task):
     def __init__(self, arena, avatar, config: TaskConfig = TaskConfig()) -> None:
         """Args: arena: a ``SidewalkArena``; avatar: an ``avatar.Avatar``; config."""
         self._arena, self._avatar, self.config = arena, avatar, config
-        arena.add_free_entity(avatar.walker)
+        self._walker_frame = arena.add_free_entity(avatar.walker)
         self._footprint = self._add_footprint(arena, avatar.body_radius_m)
+        for light in avatar.walker.mjcf_model.find_all("light"):
+            light.active = False  # the walker's tracking spotlight washes out the walkway
         flag = arena.mjcf_model.option.flag
         for name in ("gravity", "contact", "constraint", "actuation", "spring", "damper"):
             setattr(flag, name, "disable")  # kinematic world: physics steps are no-ops
@@ -125,6 +127,11 @@ class WalkwayTask(composer.Task):
     @property
     def avatar(self):
         return self._avatar
+
+    @property
+    def walker_frame(self):
+        """The walker's attachment frame (the body carrying its free joint)."""
+        return self._walker_frame
 
     def set_active(self, modules) -> None:
         """Choose the modules whose rewards make up G from now on (names from MODULES)."""
@@ -196,8 +203,9 @@ class WalkwayTask(composer.Task):
             self._make_ego_camera(physics)
 
     def _make_ego_camera(self, physics) -> None:
-        from avatar.camera import EgoCamera  # noqa: PLC0415  (only when images are on)
+        from avatar.camera import EgoCamera, apply_fast_render_settings  # noqa: PLC0415
 
+        apply_fast_render_settings(physics.model)
         if self._ego is not None and hasattr(self._ego, "close"):
             self._ego.close()
         self._ego = EgoCamera(physics, self._avatar, width=self.config.image_width,

@@ -5,13 +5,10 @@
   <asset>
     <texture name="sky" type="skybox" builtin="gradient" rgb1="0.62 0.78 0.95" rgb2="0.85 0.92 1.0"
              width="256" height="256"/>
-    <texture name="grass" type="2d" builtin="checker" rgb1="0.25 0.50 0.20" rgb2="0.23 0.47 0.18"
-             width="64" height="64"/>
-    <material name="grass" texture="grass" texrepeat="1 1" texuniform="true" reflectance="0"
-              rgba="1 1 1 1"/>
+    <material name="grass" rgba="0.25 0.50 0.20 1" reflectance="0" specular="0.05"/>
   </asset>
   <worldbody>
-    <light name="sun" directional="true" pos="0 0 50" dir="-0.3 -0.2 -1" diffuse="0.7 0.7 0.7"
+    <light name="sun" directional="true" pos="0 0 50" dir="-0.3 -0.2 -1" diffuse="0.45 0.45 0.45"
            specular="0.1 0.1 0.1" castshadow="false"/>
     <geom name="ground" type="plane" size="100 100 0.1" material="grass" rgba="0.25 0.50 0.20 1"
           contype="0" conaffinity="0"/>

@@ -1,0 +1,51 @@
+"""``walter scene build``: self-contained scene.xml that plain MuJoCo loads, top/ego images."""
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import cv2
+import mujoco
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+LITTER = np.array([0.85, 0.10, 0.75])
+OBSTACLE = np.array([0.10, 0.35, 0.95])
+
+
+def _colour_fraction(img, rgb, tol=0.25):
+    """Fraction of pixels whose chromaticity matches rgb (lighting changes brightness)."""
+    x = img.reshape(-1, 3).astype(float) / 255.0
+    norm = x / (np.linalg.norm(x, axis=1, keepdims=True) + 1e-6)
+    ref = rgb / np.linalg.norm(rgb)
+    return float(np.mean((norm @ ref > 1 - tol / 10) & (x.max(axis=1) > 0.15)))
+
+
+@pytest.mark.render
+def test_build_small_scene(tmp_path):
+    out = tmp_path / "scene"
+    res = subprocess.run([sys.executable, "-m", "tools", "scene", "build", "small", "--out",
+                          str(out)], cwd=ROOT, capture_output=True, text=True,
+                         env={**os.environ, "PYTHONPATH": str(ROOT)})
+    assert res.returncode == 0, res.stderr
+    model = mujoco.MjModel.from_xml_path(str(out / "scene.xml"))
+    layout = json.loads((out / "layout.json").read_text())
+    names = [model.body(i).name for i in range(model.nbody)]
+    assert sum("litter" in n for n in names) == len(layout["litter_xy"])
+    assert sum("obstacle" in n for n in names) == len(layout["obstacle_xy"])
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    root = data.xpos[model.body("walker/").id]
+    assert root[:2] == pytest.approx(layout["start_xy"], abs=0.05) and 0.8 < root[2] < 1.3
+
+    top = cv2.imread(str(out / "top.png"))[..., ::-1]
+    ego = cv2.imread(str(out / "ego.png"))[..., ::-1]
+    assert top.std() > 10 and ego.std() > 10  # not a blank frame
+    assert _colour_fraction(top, LITTER) > 0 and _colour_fraction(top, OBSTACLE) > 0
+    # ego view: walkway grey in the lower middle, sky on top, no walker body (skin colours)
+    bottom = ego[-ego.shape[0] // 4:, ego.shape[1] // 3: 2 * ego.shape[1] // 3].reshape(-1, 3)
+    assert np.all(np.abs(bottom.astype(int) - bottom.mean(axis=0)).max(axis=1) < 40)
+    assert np.ptp(bottom.mean(axis=0)) < 15  # grey: r ~ g ~ b
+    assert ego[0, :, 2].mean() > ego[0, :, 0].mean()  # sky is blue-ish
