@@ -30,11 +30,13 @@ def scene_mjcf(env) -> tuple[str, dict[str, bytes]]:
     return xml, assets
 
 
-def _strip_windows(layout, strip_length_m: float) -> list[tuple[np.ndarray, float]]:
-    """(centre xy, half height) of consecutive windows along x covering the layout."""
+def _strip_windows(layout, strip_length_m: float) -> tuple[list[tuple[np.ndarray, float]], float]:
+    """(centre xy, half height) of consecutive windows along x covering the layout;
+    about ``strip_length_m`` long each (adjusted so they tile the walkway exactly)."""
     lo, hi = layout.bounds(margin_m=0.5)
     lo[0], hi[0] = layout.centerline[:, 0].min() - 1.0, layout.centerline[:, 0].max() + 1.0
-    n = max(1, math.ceil((hi[0] - lo[0]) / strip_length_m))
+    n = max(1, round((hi[0] - lo[0]) / strip_length_m))
+    strip_length_m = (hi[0] - lo[0]) / n
     pts = np.concatenate([layout.centerline, layout.litter_xy, layout.obstacle_xy])
     windows = []
     for i in range(n):
@@ -43,7 +45,7 @@ def _strip_windows(layout, strip_length_m: float) -> list[tuple[np.ndarray, floa
         inside = inside if len(inside) else pts
         y_lo, y_hi = inside[:, 1].min() - 1.5, inside[:, 1].max() + 1.5
         windows.append((np.array([x0 + strip_length_m / 2, (y_lo + y_hi) / 2]), (y_hi - y_lo) / 2))
-    return windows
+    return windows, strip_length_m
 
 
 def render_top(physics, layout, *, strip_length_m: float = _STRIP_LENGTH_M,
@@ -56,7 +58,7 @@ def render_top(physics, layout, *, strip_length_m: float = _STRIP_LENGTH_M,
     from avatar.camera import apply_fast_render_settings, scene_option  # noqa: PLC0415
 
     apply_fast_render_settings(physics.model)
-    windows = _strip_windows(layout, strip_length_m)
+    windows, strip_length_m = _strip_windows(layout, strip_length_m)
     half_h = max(h for _, h in windows)
     height_px = max(16, int(round(width_px * half_h / (strip_length_m / 2))))
     model = physics.model.ptr

@@ -179,7 +179,12 @@ def load_spec(spec: str | Path, *, check_templates: bool = True) -> SceneSpec:
     try:
         layout = LayoutConfig(**rest["layout"])
     except ValueError as exc:
-        raise ValueError(f"{path}: {exc}") from None
+        msg = str(exc)
+        for section, keys in _SCHEMA.items():  # name the spec key, not the config field
+            for key, (field, _) in keys.items():
+                if field and msg.startswith(f"{field}="):
+                    msg = f"[{section}] {key}" + msg[len(field):]
+        raise ValueError(f"{path}: {msg}") from None
     templates = {k: _resolve_template(path, k, v) for k, v in rest["templates"].items()}
     if check_templates:
         for kind, template in templates.items():

@@ -49,3 +49,19 @@ def test_build_small_scene(tmp_path):
     assert np.all(np.abs(bottom.astype(int) - bottom.mean(axis=0)).max(axis=1) < 40)
     assert np.ptp(bottom.mean(axis=0)) < 15  # grey: r ~ g ~ b
     assert ego[0, :, 2].mean() > ego[0, :, 0].mean()  # sky is blue-ish
+
+
+@pytest.mark.render
+def test_ego_image_observation_shows_walkway_without_body():
+    from scenes import make_env
+    from scenes.task import TaskConfig
+
+    env = make_env("small", seed=0, task_config=TaskConfig(ego_image=True, episode_steps=3,
+                                                          image_width=64, image_height=48))
+    frames = [env.reset().observation["ego_image"]]
+    frames += [env.step(2).observation["ego_image"] for _ in range(2)]
+    assert all(f.shape == (48, 64, 3) and f.dtype == np.uint8 for f in frames)
+    assert not np.array_equal(frames[0], frames[2])  # the view moves with the avatar
+    bottom = frames[2][-8:, 24:40].reshape(-1, 3).astype(int)
+    assert np.ptp(bottom.mean(axis=0)) < 15  # grey walkway right ahead, no body parts
+    env.close()

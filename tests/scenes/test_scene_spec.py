@@ -41,6 +41,7 @@ BAD_SPECS = {
     "wrong type": ("[walkway]\nlength_m = \"long\"\n", "length_m"),
     "empty range": ("[objects]\nobstacle_count = [9, 3]\n", "obstacle_count"),
     "bad value": ("[walkway]\nwidth_m = -1.0\n", "width_m"),
+    "separation too small": ("[objects]\nradius_m = 0.5\n", "[objects] min_separation_m"),
     "missing template": ("[templates]\nlitter = \"nope.xml\"\n", "litter"),
     "not toml": ("[walkway\n", "TOML"),
 }
