@@ -23,8 +23,8 @@ import numpy as np
 NEUTRAL_POSE: dict[str, float] = {
     "lfemurrz": -0.3491, "lfemurrx": -0.1514, "lfootrx": 0.095,
     "rfemurrz": 0.3491, "rfemurrx": -0.1514, "rfootrx": 0.095,
-    "lhumerusrz": 1.39, "lhumerusrx": -0.367,
-    "rhumerusrz": -1.39, "rhumerusrx": -0.367,
+    "lhumerusrz": 1.39, "lhumerusrx": -0.58,
+    "rhumerusrz": -1.39, "rhumerusrx": -0.58,
     "lradiusrx": 0.25, "rradiusrx": 0.25,
     "lhandrx": 0.5, "rhandrx": 0.5,
     "lowerbackrx": -0.16,
@@ -46,8 +46,10 @@ GAIT_JOINTS: tuple[str, ...] = tuple(sorted(
 
 HIP_MEAN_RAD = 0.10
 """Mean hip flexion over a stride."""
-HIP_AMPLITUDE_RAD = 0.40
-"""Hip flexion amplitude: +0.5 rad at heel strike, -0.3 rad at push-off."""
+HIP_AMPLITUDE_RAD = 0.35
+"""Hip flexion amplitude: +0.45 rad peak just before heel strike, -0.25 rad at push-off."""
+HIP_LEAD = 0.04
+"""Phase by which hip flexion peaks before heel strike (late swing)."""
 SHOULDER_AMPLITUDE_RAD = 0.30
 """Arm swing amplitude, in opposition to the leg of the same side."""
 
@@ -63,11 +65,13 @@ def leg_flexion(phase: float) -> tuple[float, float, float]:
 
     Phase 0 is this leg's heel strike: hip flexed, knee almost straight. Stance runs to
     ~0.6 (small knee flexion at loading, ankle plantar-flexion at push-off), swing from
-    ~0.6 to 1 (knee flexed ~65 deg at ~0.72, toes up to clear the ground).
+    ~0.6 to 1 (knee flexed ~63 deg at 0.70, toes up to clear the ground). Shape chosen
+    by a sweep for a ~4.5 cm pelvis bob and little stance-foot sliding with the
+    kinematic root moving at constant speed.
     """
-    hip = HIP_MEAN_RAD + HIP_AMPLITUDE_RAD * math.cos(2.0 * math.pi * phase)
-    knee = 0.06 + 0.25 * _bump(phase, 0.12, 0.07) + 1.05 * _bump(phase, 0.72, 0.11)
-    ankle = 0.05 - 0.30 * _bump(phase, 0.58, 0.06) + 0.15 * _bump(phase, 0.80, 0.10)
+    hip = HIP_MEAN_RAD + HIP_AMPLITUDE_RAD * math.cos(2.0 * math.pi * (phase + HIP_LEAD))
+    knee = 0.05 + 0.25 * _bump(phase, 0.13, 0.07) + 1.05 * _bump(phase, 0.70, 0.11)
+    ankle = 0.05 - 0.20 * _bump(phase, 0.60, 0.06) + 0.15 * _bump(phase, 0.80, 0.10)
     return hip, knee, ankle
 
 

@@ -24,9 +24,9 @@ ACTIONS_DEG = (-15.0, -7.5, 0.0, 7.5, 15.0)
 
 def register(sub) -> None:
     parser = sub.add_parser("step", help="time one avatar decision step, with/without rendering")
-    parser.add_argument("--scene", choices=("floor", "default"), default="floor",
-                        help="floor with cylinder props, or the shipped default sidewalk "
-                             "(default: floor)")
+    parser.add_argument("--scene", choices=("default", "floor"), default="default",
+                        help="the shipped default sidewalk (scenes.make_env), or a plain "
+                             "floor with --props cylinders (default: default)")
     parser.add_argument("--props", type=int, default=80,
                         help="number of cylinder props in the floor scene (default: 80)")
     parser.add_argument("--steps", type=int, default=60,
@@ -54,8 +54,8 @@ def _interleaved_ms(fns: dict, n: int, warmup: int = 5) -> dict[str, float]:
     return {name: 1e3 * statistics.median(t) for name, t in times.items()}
 
 
-def _build(scene: str, props: int, seed: int):
-    """(physics, avatar, env or None) ready to walk."""
+def _build(scene: str, props: int, seed: int, fast: bool = True):
+    """(physics, avatar, env or None) ready to walk; ``fast`` applies the fast settings."""
     from avatar.floor_scene import build_floor_physics  # noqa: PLC0415
     from avatar.walker import Avatar  # noqa: PLC0415
 
@@ -67,10 +67,12 @@ def _build(scene: str, props: int, seed: int):
         env.reset()
         from avatar.camera import apply_fast_render_settings  # noqa: PLC0415
 
-        apply_fast_render_settings(env.physics.model)  # before any Renderer exists
+        if fast:
+            apply_fast_render_settings(env.physics.model)  # before any Renderer exists
         return env.physics, env.task.avatar, env
     avatar = Avatar()
-    physics = build_floor_physics(avatar, n_props=props, rng=np.random.default_rng(seed))
+    physics = build_floor_physics(avatar, n_props=props, rng=np.random.default_rng(seed),
+                                  fast_render=fast)
     avatar.reset(physics, xy=np.zeros(2), heading_rad=0.0)
     return physics, avatar, None
 
@@ -127,14 +129,8 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _default_render_ms(args: argparse.Namespace) -> float:
-    """Bare ego render of the floor scene compiled WITHOUT the fast render settings."""
-    from avatar.floor_scene import build_floor_physics  # noqa: PLC0415
-    from avatar.walker import Avatar  # noqa: PLC0415
-
-    avatar = Avatar()
-    physics = build_floor_physics(avatar, n_props=args.props, fast_render=False,
-                                  rng=np.random.default_rng(args.seed))
-    avatar.reset(physics, xy=np.zeros(2), heading_rad=0.0)
+    """Bare ego render of the same scene built WITHOUT the fast render settings."""
+    physics, avatar, _ = _build(args.scene, args.props, args.seed, fast=False)
     frame, renderer = _bare_renderer(physics, avatar, args.width, args.height, fast=False)
     ms = _interleaved_ms({"default": frame}, max(5, args.steps // 6), warmup=2)["default"]
     renderer.close()
