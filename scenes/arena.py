@@ -61,7 +61,10 @@ class SidewalkArena(composer.Arena):
         self._mjcf_root.statistic.extent = 10.0  # fixes znear/zfar scale for any scene size
         self._layout: layout_lib.Layout | None = None
         self._fixed_layout: layout_lib.Layout | None = None
-        self.regenerate(np.random.RandomState(self._spec.seed))
+        try:
+            self.regenerate(np.random.RandomState(self._spec.seed))
+        except ValueError as exc:  # e.g. objects that cannot be placed: name the spec
+            raise ValueError(f"{self._spec.path}: {exc}") from None
 
     # --- regeneration ----------------------------------------------------------------
     def regenerate(self, random_state: np.random.RandomState) -> None:

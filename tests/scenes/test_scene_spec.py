@@ -112,6 +112,14 @@ def test_cli_broken_template_and_unknown_preset(tmp_path):
     assert not (tmp_path / "out").exists()
 
 
+def test_cli_unplaceable_objects_name_the_spec(tmp_path):
+    path = _write(tmp_path, "[walkway]\nlength_m = 12.0\n[objects]\nlitter_count = [80, 80]\n")
+    res = _cli("build", str(path), "--out", str(tmp_path / "out"))
+    assert res.returncode == 2 and len(res.stderr.strip().splitlines()) == 1
+    assert str(path) in res.stderr and "cannot place" in res.stderr
+    assert not (tmp_path / "out").exists()
+
+
 def test_cli_presets_lists_every_preset_with_description():
     res = _cli("presets")
     assert res.returncode == 0
