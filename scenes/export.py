@@ -10,6 +10,7 @@ _STRIP_LENGTH_M = 30.0
 _STRIP_WIDTH_PX = 1200
 _SEPARATOR_PX = 4
 _TOP_HEIGHT_M = 50.0
+_EXPORT_TIMESTEP_S = 0.005
 
 
 def scene_mjcf(env) -> tuple[str, dict[str, bytes]]:
@@ -17,6 +18,8 @@ def scene_mjcf(env) -> tuple[str, dict[str, bytes]]:
 
     The walker's free joint starts at its current pose (upright at the layout's start),
     so MuJoCo's viewer opens the scene with the humanoid standing where episodes begin.
+    Dynamics stay disabled (kinematic scene); the timestep is written as 5 ms instead of
+    the task's one-step-per-decision 300 ms.
     The text is checked to compile in plain MuJoCo before it is returned.
     """
     task, physics = env.task, env.physics
@@ -24,7 +27,12 @@ def scene_mjcf(env) -> tuple[str, dict[str, bytes]]:
     task.walker_frame.pos = frame.xpos.copy()
     task.walker_frame.quat = frame.xquat.copy()
     root = task.root_entity.mjcf_model
-    xml = root.to_xml_string(precision=6, zero_threshold=1e-9)
+    control_step_s = root.option.timestep
+    root.option.timestep = _EXPORT_TIMESTEP_S  # sane if a user re-enables dynamics
+    try:
+        xml = root.to_xml_string(precision=6, zero_threshold=1e-9)
+    finally:
+        root.option.timestep = control_step_s
     assets = root.get_assets()
     mujoco.MjModel.from_xml_string(xml, assets)
     return xml, assets
