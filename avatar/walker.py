@@ -27,6 +27,7 @@ WALKER_GEOM_GROUP = 2
 UPRIGHT_QUAT = np.array([0.859, 1.0, 1.0, 0.859]) / np.linalg.norm([0.859, 1.0, 1.0, 0.859])
 """Root quaternion (w, x, y, z) that stands the humanoid upright facing +x."""
 _FOOT_GEOM_MARKERS = ("foot", "toes")
+_ROOT_Z_GUESS_M = 1.19  # typical root height while walking
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -180,25 +181,29 @@ class Avatar:
     def apply_pose(self, physics) -> None:
         """Impose the avatar's kinematic state on ``physics``; zero its qvel; mj_forward.
 
-        Sets every walker joint (gait joints for the current phase, others 0), places the root at ``xy`` facing the
-        heading with the pelvis height chosen so the lowest foot point is at z = 0, turns
-        the head/eye camera to the current gaze, then ``physics.forward()``.
+        Sets every walker joint (gait joints for the current phase, others 0), places the
+        root at ``xy`` facing the heading with the pelvis height chosen so the lowest foot
+        point is at z = 0, turns the head/eye camera to the current gaze, then
+        ``physics.forward()``.
         """
+        model, data = physics.model.ptr, physics.data.ptr
         qpos = np.zeros(len(self._joints))
         qpos[self._gait_index] = gait.joint_vector(self._phase, self._amplitude)
         joints = physics.bind(self._joints)
         joints.qpos = qpos
         joints.qvel = 0.0
         quat = _quat_mul(_yaw_quat(self._heading_rad), UPRIGHT_QUAT)
-        position = np.array([self._xy[0], self._xy[1], 1.0])
+        # A fixed first guess keeps apply_pose idempotent (head angles use the eye height).
+        position = np.array([self._xy[0], self._xy[1], _ROOT_Z_GUESS_M])
         self.walker.set_pose(physics, position=position, quaternion=quat)
         self.walker.set_velocity(physics, velocity=np.zeros(3), angular_velocity=np.zeros(3))
-        self._set_head_joints(physics, self._gaze_direction(physics, kinematics=True))
-        mujoco.mj_kinematics(physics.model.ptr, physics.data.ptr)
+        mujoco.mj_kinematics(model, data)  # eye position (approximate height) for the head
+        self._set_head_joints(physics, self._gaze_direction(physics))
+        mujoco.mj_kinematics(model, data)
         position[2] -= self._lowest_foot_z(physics)
         self.walker.set_pose(physics, position=position, quaternion=quat)
-        mujoco.mj_kinematics(physics.model.ptr, physics.data.ptr)
-        self._aim_camera(physics, self._gaze_direction(physics, kinematics=False))
+        mujoco.mj_kinematics(model, data)
+        self._aim_camera(physics, self._gaze_direction(physics))
         physics.forward()
 
     def _lowest_foot_z(self, physics) -> float:
@@ -248,15 +253,13 @@ class Avatar:
         self._gaze_target = None
         self.apply_pose(physics)
 
-    def _gaze_direction(self, physics, *, kinematics: bool) -> np.ndarray:
+    def _gaze_direction(self, physics) -> np.ndarray:
         """(3,) unit world gaze direction from the eye to the current gaze target."""
         if self._gaze_target is None:
             pitch = math.radians(self.config.ego_pitch_deg)
             h = self._heading_rad
             return np.array([math.cos(h) * math.cos(pitch), math.sin(h) * math.cos(pitch),
                              math.sin(pitch)])
-        if kinematics:  # eye position is only approximately known before the root is placed
-            mujoco.mj_kinematics(physics.model.ptr, physics.data.ptr)
         delta = self._gaze_target - self.head_xyz(physics)
         norm = np.linalg.norm(delta)
         if norm < 1e-6:

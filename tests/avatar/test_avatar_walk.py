@@ -191,3 +191,15 @@ def test_step_rejects_non_finite_command():
     avatar, physics = _walker()
     with pytest.raises(ValueError, match="heading_change_deg"):
         avatar.step(physics, float("nan"), np.random.default_rng(0))
+
+
+def test_apply_pose_is_idempotent_while_fixating():
+    avatar, physics = _walker()
+    avatar.step(physics, 0.0, np.random.default_rng(0))
+    avatar.look_at(physics, np.array([3.0, 2.0, 0.25]))
+    qpos, cam_quat = physics.data.qpos.copy(), physics.model.cam_quat.copy()
+    avatar.apply_pose(physics)
+    np.testing.assert_array_equal(physics.data.qpos, qpos)
+    np.testing.assert_array_equal(physics.model.cam_quat, cam_quat)
+    # The head itself turned towards the target (left), not only the eye camera.
+    assert float(physics.named.data.qpos["walker/headry"][0]) > 0.1
