@@ -176,5 +176,11 @@ def test_fast_settings_on_a_compiled_model():
     cam.apply_fast_render_settings(physics.model)
     q = physics.model.vis.quality
     assert (q.shadowsize, q.offsamples, q.numslices, q.numstacks) == (0, 0, 12, 6)
+    assert np.all(physics.model.mat_reflectance == 0) and np.all(physics.model.light_castshadow == 0)
+    # The MJCF route (before compiling) gives the same compiled settings.
+    fast = build_floor_physics(Avatar(), fast_render=True).model
+    assert (fast.vis.quality.shadowsize, fast.vis.quality.offsamples) == (0, 0)
+    assert (fast.vis.quality.numslices, fast.vis.quality.numstacks) == (12, 6)
+    assert np.all(fast.mat_reflectance == 0) and np.all(fast.light_castshadow == 0)
     with pytest.raises(ValueError, match="model_or_mjcf"):
         cam.apply_fast_render_settings("scene.xml")
