@@ -16,6 +16,7 @@ from tools.cliargs import OneLineParser
 COMMANDS: dict[str, str] = {
     "gridworld": "tools.cmd_gridworld",
     "bench": "tools.cmd_bench",
+    "scene": "tools.cmd_scene",
 }
 
 

@@ -9,6 +9,7 @@ import importlib
 
 BENCHES: dict[str, str] = {
     "gridworld": "tools.bench_gridworld",
+    "step": "tools.bench_step",
 }
 
 
