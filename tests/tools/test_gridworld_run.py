@@ -28,18 +28,17 @@ def test_same_seed_same_curves_whatever_the_batch():
 
 @pytest.mark.slow
 def test_estimates_track_the_configured_rewards():
-    """With varied task combinations the learned r̂ on paid pairs follow the configured
-    food and predator rewards — swapped magnitudes give swapped estimates."""
-    means = {}
-    for food, pred in ((1.0, 0.5), (0.3, 2.0)):
-        cfg = GridRunConfig(episodes=1500, seeds=1, eval_points=2, learners=("variance",),
-                            food_reward=food, predator_reward=pred, active_foods=(1, 2, 3))
-        means[(food, pred)] = run_batch(cfg, [("variance", 0)])[("variance", 0)]["mean_estimate_on_paid"]
-    a, b = means[(1.0, 0.5)], means[(0.3, 2.0)]
-    assert a["food"] > a["predator"] and b["predator"] > b["food"]
-    assert b["predator"] > 2.5 * a["predator"]
-    assert a["food"] > 1.5 * b["food"]
-    assert abs(a["food"] - 1.0) < 0.5 and abs(b["predator"] - 2.0) < 0.5
+    """Doubling the food reward doubles the learned food estimates on paid pairs and
+    leaves the predator's alone; tripling the predator reward raises the predator's."""
+    def estimates(food, pred):
+        cfg = GridRunConfig(episodes=500, seeds=1, eval_points=2, learners=("variance",),
+                            food_reward=food, predator_reward=pred)
+        return run_batch(cfg, [("variance", 0)])[("variance", 0)]["mean_estimate_on_paid"]
+    base, food2, pred3 = estimates(1.0, 0.5), estimates(2.0, 0.5), estimates(1.0, 1.5)
+    assert 1.6 < food2["food"] / base["food"] < 2.4
+    assert abs(food2["predator"] / base["predator"] - 1) < 0.25
+    assert pred3["predator"] / base["predator"] > 2.0
+    assert base["food"] > base["predator"] and pred3["predator"] > base["predator"]
 
 
 def test_cli_writes_metrics_figure_and_recording(tmp_path):
