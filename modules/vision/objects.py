@@ -1,0 +1,230 @@
+"""Litter / obstacle routine: nearest cylinder of one colour -> (distance_m, angle_rad).
+
+Pipeline (one RGB frame): HSV colour threshold (cv2.inRange) -> optional closing ->
+connected components -> per blob a ground-contact pixel -> back-projection through the
+pinhole onto a horizontal plane -> the cylinder centre -> polar coordinates in the
+avatar ground frame. The nearest blob wins.
+
+Contact pixel. With no anti-aliasing a pixel shows the object iff its centre ray hits
+it, so the object's lowest image point lies on the bottom edge of its lowest pixel
+row (v = row + 1). The lowest image point of the base circle is where an iso-row ground
+line touches the circle, so the centre lies radius_m beyond it along the ground normal
+of that iso-row line (away from the camera). Its column is the middle of the lowest-row
+run of pixels (the nearer of merged objects owns the lowest row). If the blob touches
+the bottom image border the base is cut off: the topmost point (far rim of the top
+face, plane z = height_m) is used instead, and the centre lies radius_m before it.
+If it touches a side border, the column comes from the visible side edge minus the
+expected half width (fx * radius / depth). A depth image, when given, replaces the
+plane intersection by the measured 3-D point of the blob's central column.
+"""
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping
+
+import cv2
+import numpy as np
+
+from modules.vision.camera import (backproject, backproject_jacobian, check_intrinsics,
+                                   pixel_rays, polar_from_xy)
+from modules.vision.measurement import Measurement
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class ObjectRoutineConfig:
+    """Colour thresholds and geometry of one object class (OpenCV HSV: H 0..180, S, V 0..255)."""
+    name: str = "litter"
+    """Module name the routine serves ("litter" or "obstacle")."""
+    hue_min: int = 140
+    """Lowest hue (OpenCV units, 0..180) of the object colour."""
+    hue_max: int = 170
+    """Highest hue (OpenCV units, 0..180) of the object colour."""
+    sat_min: int = 100
+    """Lowest saturation (0..255); the light-blue sky and the grey walkway lie below."""
+    val_min: int = 40
+    """Lowest value/brightness (0..255); keeps the shaded side, drops near-black."""
+    radius_m: float = 0.20
+    """Cylinder radius, metres."""
+    height_m: float = 0.50
+    """Cylinder height, metres."""
+    min_area_px: int = 1
+    """Smallest blob (pixels) kept; far objects are 1-2 pixels wide at 96x128."""
+    close_px: int = 0
+    """Side of the square closing kernel (pixels); 0 = no morphology (default: the
+    renders are clean and an opening would erase far objects)."""
+    pixel_sigma_px: float = 0.6
+    """Standard deviation of the contact pixel (pixels) propagated to the ground."""
+    border_sigma_px: float = 2.0
+    """Column standard deviation (pixels) when the blob is cut by a side border."""
+    min_sigma_distance_m: float = 0.03
+    """Floor on the distance standard deviation (model error), metres."""
+    min_sigma_angle_deg: float = 0.3
+    """Floor on the angle standard deviation (model error), degrees."""
+    max_range_m: float = 80.0
+    """Blobs whose contact point back-projects farther than this are dropped, metres."""
+    merge_factor: float = 1.6
+    """A blob wider than merge_factor x the expected object width is flagged "merged"."""
+
+    def __post_init__(self):
+        for f in ("hue_min", "hue_max"):
+            if not 0 <= getattr(self, f) <= 180:
+                raise ValueError(f"{f}={getattr(self, f)}: must be in 0..180")
+        for f in ("sat_min", "val_min"):
+            if not 0 <= getattr(self, f) <= 255:
+                raise ValueError(f"{f}={getattr(self, f)}: must be in 0..255")
+        if self.hue_min > self.hue_max:
+            raise ValueError(f"hue_min={self.hue_min}: must be <= hue_max={self.hue_max}")
+        for f in ("radius_m", "height_m", "pixel_sigma_px", "border_sigma_px",
+                  "max_range_m", "merge_factor"):
+            if not getattr(self, f) > 0:
+                raise ValueError(f"{f}={getattr(self, f)}: must be > 0")
+        for f in ("min_area_px", "close_px", "min_sigma_distance_m", "min_sigma_angle_deg"):
+            if getattr(self, f) < 0:
+                raise ValueError(f"{f}={getattr(self, f)}: must be >= 0")
+
+
+LITTER = ObjectRoutineConfig(name="litter", hue_min=140, hue_max=170, sat_min=100)
+"""Magenta (0.85, 0.10, 0.75): rendered hue ~154."""
+OBSTACLE = ObjectRoutineConfig(name="obstacle", hue_min=100, hue_max=122, sat_min=130)
+"""Blue (0.10, 0.35, 0.95): rendered hue ~111, saturation ~228 (sky: ~50)."""
+
+
+def _runs(cols: np.ndarray) -> list[np.ndarray]:
+    """Split sorted integer columns into contiguous runs."""
+    return np.split(cols, np.nonzero(np.diff(cols) > 1)[0] + 1)
+
+
+def _iso_row_normal(u: float, v: float, intr, pos, rot, plane_z: float) -> np.ndarray:
+    """Unit ground normal (2,) of the iso-row line through pixel (u, v), away from the camera."""
+    xy, _ = backproject([u - 1.0, u + 1.0, u], [v, v, v], intr, pos, rot, plane_z)
+    e = xy[1] - xy[0]
+    n = np.array([e[1], -e[0]])
+    n /= np.linalg.norm(n)
+    return n if n @ (xy[2] - np.asarray(pos)[:2]) >= 0 else -n
+
+
+class ObjectRoutine:
+    """Find the nearest object of one colour; see the module docstring for the method."""
+
+    def __init__(self, config: ObjectRoutineConfig = LITTER):
+        self.config = config
+
+    def mask(self, hsv: np.ndarray) -> np.ndarray:
+        """uint8 (H, W) mask (255 = object colour) of an HSV image (H, W, 3) uint8."""
+        c = self.config
+        m = cv2.inRange(hsv, (c.hue_min, c.sat_min, c.val_min), (c.hue_max, 255, 255))
+        if c.close_px > 1:
+            m = cv2.morphologyEx(m, cv2.MORPH_CLOSE, np.ones((c.close_px, c.close_px), np.uint8))
+        return m
+
+    def measure(self, rgb: np.ndarray, intrinsics: Mapping, cam_position, cam_rot, *,
+                depth: np.ndarray | None = None, hsv: np.ndarray | None = None) -> Measurement:
+        """Nearest object as (distance_m, angle_rad) in the avatar ground frame.
+
+        rgb: (H, W, 3) uint8; intrinsics: dict fx, fy, cx, cy, width, height;
+        cam_position: (3,) metres and cam_rot: (3, 3) ground-from-camera (camera.py);
+        depth: optional (H, W) float z-depth in metres (MuJoCo depth rendering);
+        hsv: optional precomputed cv2.COLOR_RGB2HSV of rgb (shared between routines).
+        """
+        dets = self.detect_all(rgb, intrinsics, cam_position, cam_rot, depth=depth, hsv=hsv)
+        if not dets:
+            return Measurement.not_seen(n_blobs=0)
+        best = min(dets, key=lambda m: m.value[0])
+        best.extras["n_blobs"] = len(dets)
+        return best
+
+    def detect_all(self, rgb, intrinsics, cam_position, cam_rot, *, depth=None,
+                   hsv=None) -> list[Measurement]:
+        """One Measurement per blob of the object colour (unsorted); [] if none."""
+        rgb = np.asarray(rgb)
+        if rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.dtype != np.uint8:
+            raise ValueError(f"rgb shape {rgb.shape} dtype {rgb.dtype}: must be (H, W, 3) uint8")
+        check_intrinsics(intrinsics, rgb.shape)
+        if hsv is None:
+            hsv = cv2.cvtColor(rgb, cv2.COLOR_RGB2HSV)
+        n, labels, stats, _ = cv2.connectedComponentsWithStats(self.mask(hsv), connectivity=8)
+        out = []
+        for k in range(1, n):
+            if stats[k, cv2.CC_STAT_AREA] < self.config.min_area_px:
+                continue
+            x0, y0, w, h = (stats[k, i] for i in (cv2.CC_STAT_LEFT, cv2.CC_STAT_TOP,
+                                                   cv2.CC_STAT_WIDTH, cv2.CC_STAT_HEIGHT))
+            rows, cols = np.nonzero(labels[y0:y0 + h, x0:x0 + w] == k)
+            m = self._blob(rows + y0, cols + x0, intrinsics, np.asarray(cam_position, float),
+                           np.asarray(cam_rot, float), depth)
+            if m is not None:
+                out.append(m)
+        return out
+
+    def _blob(self, rows, cols, intr, pos, rot, depth) -> Measurement | None:
+        c = self.config
+        width, height = int(intr["width"]), int(intr["height"])
+        flags = set()
+        if cols.min() == 0:
+            flags.add("border_left")
+        if cols.max() == width - 1:
+            flags.add("border_right")
+        top_rim = rows.max() == height - 1
+        if top_rim:
+            flags |= {"border_bottom", "top_rim"}
+            # the near object owns the bottom border; its top rim lies above those columns
+            near = np.isin(cols, np.unique(cols[rows == height - 1]))
+            ref_row = rows[near].min()
+            v, plane_z, sign = float(ref_row), c.height_m, -1.0
+        else:
+            ref_row = rows.max()
+            v, plane_z, sign = float(ref_row) + 1.0, 0.0, 1.0
+        run = max(_runs(np.sort(cols[rows == ref_row])), key=len)
+        u = 0.5 * (run[0] + run[-1] + 1.0)
+        u, sigma_u = self._side_corrected_u(u, v, rows, cols, flags, intr, pos, rot, plane_z)
+        xy, valid = backproject([u], [v], intr, pos, rot, plane_z)
+        if not valid[0] or np.hypot(*xy[0]) > c.max_range_m:
+            return None
+        normal = _iso_row_normal(u, v, intr, pos, rot, plane_z)
+        centre = xy[0] + sign * c.radius_m * normal
+        if depth is not None:
+            centre = self._depth_centre(rows, cols, u, depth, intr, pos, rot, centre)
+            flags.add("depth")
+        jac = backproject_jacobian([u], [v], intr, pos, rot, plane_z)[0]
+        cov_xy = jac @ np.diag([sigma_u**2, c.pixel_sigma_px**2]) @ jac.T
+        polar, cov = polar_from_xy(centre[None], cov_xy[None])
+        cov = cov[0] + np.diag([c.min_sigma_distance_m**2, np.deg2rad(c.min_sigma_angle_deg)**2])
+        expected_w = self._expected_width_px(centre, intr, pos, rot)
+        if cols.max() - cols.min() + 1 > c.merge_factor * expected_w + 2:
+            flags.add("merged")
+        return Measurement(value=polar[0], covariance=cov, seen=True, ground_xy=centre,
+                           flags=frozenset(flags),
+                           extras={"pixel": (u, v), "bbox": (int(cols.min()), int(rows.min()),
+                                                             int(cols.max()) + 1, int(rows.max()) + 1)})
+
+    def _expected_width_px(self, centre_xy, intr, pos, rot) -> float:
+        """Image width (pixels) of a cylinder of radius_m centred at ground point centre_xy."""
+        p = np.array([centre_xy[0], centre_xy[1], 0.5 * self.config.height_m]) - pos
+        z = -(p @ rot)[2]
+        return 2.0 * intr["fx"] * self.config.radius_m / max(z, 1e-3)
+
+    def _side_corrected_u(self, u, v, rows, cols, flags, intr, pos, rot, plane_z):
+        """Column of the object's axis when a side border cuts the blob (else unchanged)."""
+        c = self.config
+        left, right = "border_left" in flags, "border_right" in flags
+        if left == right:  # neither, or spanning the whole width
+            return u, c.pixel_sigma_px if not left else c.border_sigma_px
+        xy, valid = backproject([u], [v], intr, pos, rot, plane_z)
+        if not valid[0]:
+            return u, c.border_sigma_px
+        half = 0.5 * self._expected_width_px(xy[0], intr, pos, rot)
+        lower = rows >= rows.min() + 0.75 * (rows.max() - rows.min())
+        u = (cols[lower].max() + 1.0 - half) if left else (cols[lower].min() + half)
+        return float(u), c.border_sigma_px
+
+    def _depth_centre(self, rows, cols, u, depth, intr, pos, rot, fallback):
+        """Centre from the depth image: median over the blob's central column pixels."""
+        sel = np.abs(cols + 0.5 - u) <= 1.0
+        if not sel.any():
+            return fallback
+        uu, vv = cols[sel] + 0.5, rows[sel] + 0.5
+        z = depth[rows[sel], cols[sel]]
+        pts = pos + pixel_rays(uu, vv, intr, rot) * z[:, None]  # camera-z of rays is -1
+        horiz = pts[:, :2] - pos[:2]
+        horiz /= np.linalg.norm(horiz, axis=1, keepdims=True)
+        return np.median(pts[:, :2] + self.config.radius_m * horiz, axis=0)

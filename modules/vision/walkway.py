@@ -1,0 +1,235 @@
+"""Walkway routine: grey strip on green grass -> (offset_m, heading_rad).
+
+Method. Grey (low saturation) and grass (green hue) masks; an edge point is the
+boundary between a grey pixel and a 4-neighbouring grass pixel (sub-pixel neutral:
+the shared pixel side). Edge points below the horizon and within max_edge_range_m
+are back-projected onto the ground plane z = 0 together with the direction towards
+the grey side. In the ground frame the two edges are parallel lines n.p = c_R and
+n.p = c_L (n = left normal of the walkway direction t): a grid search over the
+direction picks the one minimising the weighted within-edge spread, each point being
+labelled right or left edge by the side its grey neighbour lies on; a weighted
+Gauss-Newton fit of (theta, c_L, c_R) with a soft width prior (c_L - c_R = width_m)
+and 3-sigma outlier trimming refines it. Weights come from the pixel noise propagated
+to the ground (so far points count less). The prior also makes one visible edge enough.
+
+offset_m = -(c_L + c_R) / 2 (signed distance of the avatar root, the ground-frame
+origin, to the left of the centre line); heading_rad = -angle(t) (avatar heading minus
+walkway direction, positive = turned left).
+
+Direction ambiguity: one image cannot tell the walkway's +x direction from -x; the
+routine returns the branch closest to heading_prior_rad (default 0, i.e. heading in
+(-90, 90] degrees). A tracker or the body's odometry should pass its prediction.
+"""
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping
+
+import cv2
+import numpy as np
+
+from modules.vision.camera import backproject, backproject_jacobian, check_intrinsics, project
+from modules.vision.measurement import Measurement
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class WalkwayRoutineConfig:
+    """Colour thresholds (OpenCV HSV) and fit settings of the walkway routine."""
+    grey_sat_max: int = 30
+    """Highest saturation (0..255) of walkway grey (sky renders ~50, grass ~150)."""
+    grey_val_min: int = 60
+    """Lowest value (0..255) of walkway grey."""
+    grass_hue_min: int = 35
+    """Lowest hue (0..180) of grass."""
+    grass_hue_max: int = 85
+    """Highest hue (0..180) of grass."""
+    grass_sat_min: int = 60
+    """Lowest saturation (0..255) of grass."""
+    grass_val_min: int = 30
+    """Lowest value (0..255) of grass."""
+    width_m: float = 2.0
+    """Walkway width used as a soft prior, metres."""
+    width_prior_sigma_m: float = 0.15
+    """Standard deviation of the width prior, metres."""
+    max_edge_range_m: float = 15.0
+    """Edge points farther than this from the camera are ignored, metres."""
+    min_edge_points: int = 6
+    """Fewer edge points than this -> not seen."""
+    pixel_sigma_px: float = 0.5
+    """Standard deviation of an edge point (pixels) propagated to the ground."""
+    angle_step_deg: float = 1.0
+    """Grid step of the direction search, degrees."""
+    min_sigma_offset_m: float = 0.02
+    """Floor on the offset standard deviation, metres."""
+    min_sigma_heading_deg: float = 0.5
+    """Floor on the heading standard deviation, degrees."""
+
+    def __post_init__(self):
+        for f in ("grey_sat_max", "grey_val_min", "grass_sat_min", "grass_val_min"):
+            if not 0 <= getattr(self, f) <= 255:
+                raise ValueError(f"{f}={getattr(self, f)}: must be in 0..255")
+        if not 0 <= self.grass_hue_min <= self.grass_hue_max <= 180:
+            raise ValueError(f"grass_hue_min={self.grass_hue_min}, grass_hue_max="
+                             f"{self.grass_hue_max}: must satisfy 0 <= min <= max <= 180")
+        for f in ("width_m", "width_prior_sigma_m", "max_edge_range_m", "pixel_sigma_px",
+                  "angle_step_deg"):
+            if not getattr(self, f) > 0:
+                raise ValueError(f"{f}={getattr(self, f)}: must be > 0")
+        if self.min_edge_points < 3:
+            raise ValueError(f"min_edge_points={self.min_edge_points}: must be >= 3")
+
+
+def _wrap(a):
+    return (np.asarray(a) + np.pi) % (2 * np.pi) - np.pi
+
+
+def edge_points(grey: np.ndarray, grass: np.ndarray):
+    """Grey/grass boundary points: (u, v) (N, 2) pixels and grey-side unit steps (N, 2)."""
+    pts, side = [], []
+    for a, b, s in ((grey, grass, 1.0), (grass, grey, -1.0)):
+        i, j = np.nonzero(a[:, :-1] & b[:, 1:])  # horizontal neighbours
+        pts.append(np.c_[j + 1.0, i + 0.5]); side.append(np.tile([-s, 0.0], (len(i), 1)))
+        i, j = np.nonzero(a[:-1, :] & b[1:, :])  # vertical neighbours
+        pts.append(np.c_[j + 0.5, i + 1.0]); side.append(np.tile([0.0, -s], (len(i), 1)))
+    return np.concatenate(pts), np.concatenate(side)
+
+
+class WalkwayRoutine:
+    """Fit the walkway's two edges on the ground plane; see the module docstring."""
+
+    def __init__(self, config: WalkwayRoutineConfig = WalkwayRoutineConfig()):
+        self.config = config
+
+    def masks(self, hsv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Boolean (H, W) grey and grass masks of an HSV image."""
+        c = self.config
+        grey = cv2.inRange(hsv, (0, 0, c.grey_val_min), (180, c.grey_sat_max, 255)) > 0
+        grass = cv2.inRange(hsv, (c.grass_hue_min, c.grass_sat_min, c.grass_val_min),
+                            (c.grass_hue_max, 255, 255)) > 0
+        return grey, grass
+
+    def measure(self, rgb: np.ndarray, intrinsics: Mapping, cam_position, cam_rot, *,
+                heading_prior_rad: float = 0.0, hsv: np.ndarray | None = None) -> Measurement:
+        """(offset_m, heading_rad) of the avatar relative to the walkway, or not seen.
+
+        rgb: (H, W, 3) uint8; intrinsics dict; cam_position (3,) m and cam_rot (3, 3)
+        ground-from-camera; heading_prior_rad picks the walkway direction branch.
+        """
+        rgb = np.asarray(rgb)
+        if rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.dtype != np.uint8:
+            raise ValueError(f"rgb shape {rgb.shape} dtype {rgb.dtype}: must be (H, W, 3) uint8")
+        check_intrinsics(intrinsics, rgb.shape)
+        pos, rot = np.asarray(cam_position, float), np.asarray(cam_rot, float)
+        if hsv is None:
+            hsv = cv2.cvtColor(rgb, cv2.COLOR_RGB2HSV)
+        uv, side = edge_points(*self.masks(hsv))
+        c = self.config
+        if len(uv) < c.min_edge_points:
+            return Measurement.not_seen(n_edge_points=len(uv))
+        p, ok = backproject(uv[:, 0], uv[:, 1], intrinsics, pos, rot)
+        q, ok2 = backproject(uv[:, 0] + side[:, 0], uv[:, 1] + side[:, 1], intrinsics, pos, rot)
+        ok &= ok2 & (np.hypot(*(p - pos[:2]).T) < c.max_edge_range_m)
+        if ok.sum() < c.min_edge_points:
+            return Measurement.not_seen(n_edge_points=int(ok.sum()))
+        p, g, uv = p[ok], q[ok] - p[ok], uv[ok]
+        jac = backproject_jacobian(uv[:, 0], uv[:, 1], intrinsics, pos, rot)
+        cov = c.pixel_sigma_px**2 * jac @ np.transpose(jac, (0, 2, 1))  # (N, 2, 2)
+        fit = self._fit(p, g, cov)
+        if fit is None:
+            return Measurement.not_seen(n_edge_points=len(p))
+        theta, c_l, c_r, cov3, n_l, n_r = fit
+        # choose the direction branch nearest the prior: heading = -theta
+        if abs(_wrap(-theta - heading_prior_rad)) > abs(_wrap(-(theta + np.pi) - heading_prior_rad)):
+            theta, c_l, c_r, n_l, n_r = theta + np.pi, -c_r, -c_l, n_r, n_l
+        value = np.array([-(c_l + c_r) / 2.0, float(_wrap(-theta))])
+        a = np.array([[0.0, -0.5, -0.5], [-1.0, 0.0, 0.0]])
+        cov2 = a @ cov3 @ a.T + np.diag([c.min_sigma_offset_m**2,
+                                         np.deg2rad(c.min_sigma_heading_deg)**2])
+        flags = frozenset({"one_edge"}) if min(n_l, n_r) < 3 else frozenset()
+        extras = {"n_edge_points": len(p), "n_left": n_l, "n_right": n_r,
+                  "width_m": c_l - c_r, "theta_rad": theta, "c_left_m": c_l, "c_right_m": c_r,
+                  "edge_lines_px": self._edge_lines_px(theta, c_l, c_r, intrinsics, pos, rot)}
+        return Measurement(value=value, covariance=cov2, seen=True, flags=flags, extras=extras)
+
+    def _fit(self, p, g, cov):
+        """Grid search + weighted Gauss-Newton of two parallel lines (see module docstring).
+
+        p: (N, 2) ground points, g: (N, 2) steps towards the grey side, cov: (N, 2, 2).
+        Returns (theta, c_left, c_right, cov (3, 3) of (theta, c_l, c_r), n_left, n_right).
+        """
+        c = self.config
+        thetas = np.deg2rad(np.arange(0.0, 180.0, c.angle_step_deg))
+        normals = np.stack([-np.sin(thetas), np.cos(thetas)], -1)  # (T, 2)
+        s = normals @ p.T  # (T, N)
+        var = np.einsum("ti,nij,tj->tn", normals, cov, normals) + 1e-6
+        right = (normals @ g.T) > 0  # grey on the +n (left) side -> right edge
+        w = 1.0 / var
+        cost = np.zeros(len(thetas))
+        for grp in (right, ~right):
+            wg = w * grp
+            sw = wg.sum(1) + 1e-12
+            mean = (wg * s).sum(1) / sw
+            cost += (wg * (s - mean[:, None])**2).sum(1)
+        k = int(np.argmin(cost))
+        theta, is_right = thetas[k], right[k]
+        keep = np.ones(len(p), bool)
+        for _ in range(4):
+            sol = self._gauss_newton(theta, p[keep], is_right[keep], cov[keep])
+            if sol is None:
+                return None
+            theta, c_l, c_r, cov3, res = sol
+            new_keep = keep.copy()
+            new_keep[keep] = np.abs(res) < 3.0 * max(1.0, np.sqrt(np.mean(res**2)))
+            if new_keep.sum() < c.min_edge_points:
+                break
+            if np.array_equal(new_keep, keep):
+                break
+            keep = new_keep
+        n_r = int((is_right & keep).sum())
+        return theta, c_l, c_r, cov3, int(keep.sum()) - n_r, n_r
+
+    def _gauss_newton(self, theta, p, is_right, cov, iters: int = 5):
+        """Weighted LS of (theta, c_l, c_r); returns them, their covariance, normalised residuals."""
+        c = self.config
+        right = is_right.astype(float)
+        n = np.array([-np.sin(theta), np.cos(theta)])
+        c_r = np.median(p[is_right] @ n) if is_right.any() else np.median(p @ n) - c.width_m
+        c_l = np.median(p[~is_right] @ n) if (~is_right).any() else c_r + c.width_m
+        for _ in range(iters):
+            n = np.array([-np.sin(theta), np.cos(theta)])
+            t = np.array([np.cos(theta), np.sin(theta)])
+            sig = np.sqrt(np.einsum("i,nij,j->n", n, cov, n) + 1e-6)
+            jac = np.zeros((len(p) + 1, 3))
+            jac[:-1, 0] = -(p @ t)
+            jac[:-1, 1] = right - 1.0
+            jac[:-1, 2] = -right
+            jac[-1] = [0.0, 1.0, -1.0]
+            res = np.r_[p @ n - np.where(is_right, c_r, c_l), (c_l - c_r) - c.width_m]
+            sig_all = np.r_[sig, c.width_prior_sigma_m]
+            jw, rw = jac / sig_all[:, None], res / sig_all
+            h = jw.T @ jw
+            try:
+                cov3 = np.linalg.inv(h)
+            except np.linalg.LinAlgError:
+                return None
+            delta = -cov3 @ (jw.T @ rw)
+            theta, c_l, c_r = theta + delta[0], c_l + delta[1], c_r + delta[2]
+            if np.abs(delta).max() < 1e-7:
+                break
+        n = np.array([-np.sin(theta), np.cos(theta)])
+        res = (p @ n - np.where(is_right, c_r, c_l)) / sig
+        chi2 = max(1.0, float(np.mean(res**2)))
+        return theta, c_l, c_r, cov3 * chi2, res
+
+    @staticmethod
+    def _edge_lines_px(theta, c_l, c_r, intr, pos, rot, near_m=1.0, far_m=15.0):
+        """Pixel endpoints (2, 2, 2) [edge L/R, near/far, (u, v)] of the fitted edges."""
+        t = np.array([np.cos(theta), np.sin(theta)])
+        n = np.array([-t[1], t[0]])
+        out = []
+        for cc in (c_l, c_r):
+            base = cc * n
+            a = base + t * (t @ (pos[:2] - base))  # foot of the camera on the line
+            ends = np.array([a + near_m * t, a + far_m * t])
+            out.append(project(np.c_[ends, np.zeros(2)], intr, pos, rot))
+        return np.array(out)
