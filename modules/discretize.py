@@ -87,8 +87,10 @@ def angle_edges(config: ObjectBinsConfig = ObjectBinsConfig()) -> np.ndarray:
 
 
 def wrap_angle(a) -> np.ndarray:
-    """Wrap radians to [-pi, pi)."""
-    return (np.asarray(a, float) + np.pi) % (2.0 * np.pi) - np.pi
+    """Wrap radians to [-pi, pi); values already inside are returned bit-exact."""
+    a = np.asarray(a, float)
+    inside = (a >= -np.pi) & (a < np.pi)
+    return np.where(inside, a, (a + np.pi) % (2.0 * np.pi) - np.pi)
 
 
 def distance_bin(distance_m, config: ObjectBinsConfig = ObjectBinsConfig()) -> np.ndarray:

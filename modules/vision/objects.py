@@ -62,8 +62,8 @@ class ObjectRoutineConfig:
     """Floor on the angle standard deviation (model error), degrees."""
     max_range_m: float = 80.0
     """Blobs whose contact point back-projects farther than this are dropped, metres."""
-    merge_factor: float = 1.6
-    """A blob wider than merge_factor x the expected object width is flagged "merged"."""
+    merge_factor: float = 1.4
+    """A blob wider than merge_factor x the expected object width + 1 px is flagged "merged"."""
 
     def __post_init__(self):
         for f in ("hue_min", "hue_max"):
@@ -94,13 +94,14 @@ def _runs(cols: np.ndarray) -> list[np.ndarray]:
     return np.split(cols, np.nonzero(np.diff(cols) > 1)[0] + 1)
 
 
-def _iso_row_normal(u: float, v: float, intr, pos, rot, plane_z: float) -> np.ndarray:
-    """Unit ground normal (2,) of the iso-row line through pixel (u, v), away from the camera."""
-    xy, _ = backproject([u - 1.0, u + 1.0, u], [v, v, v], intr, pos, rot, plane_z)
-    e = xy[1] - xy[0]
-    n = np.array([e[1], -e[0]])
-    n /= np.linalg.norm(n)
-    return n if n @ (xy[2] - np.asarray(pos)[:2]) >= 0 else -n
+def _iso_row_normal(xy3: np.ndarray, pos: np.ndarray) -> np.ndarray:
+    """Unit ground normal (2,) of an iso-row line, pointing away from the camera.
+
+    xy3: ground points (3, 2) of pixels (u, v), (u - 1, v), (u + 1, v).
+    """
+    e = xy3[2] - xy3[1]
+    n = np.array([e[1], -e[0]]) / np.hypot(e[0], e[1])
+    return n if n @ (xy3[0] - pos[:2]) >= 0 else -n
 
 
 class ObjectRoutine:
@@ -125,36 +126,56 @@ class ObjectRoutine:
         cam_position: (3,) metres and cam_rot: (3, 3) ground-from-camera (camera.py);
         depth: optional (H, W) float z-depth in metres (MuJoCo depth rendering);
         hsv: optional precomputed cv2.COLOR_RGB2HSV of rgb (shared between routines).
+        Only blobs whose coarse range (bounding-box bottom on the ground) is near the
+        smallest one are measured fully, which keeps the cost flat in the blob count.
         """
-        dets = self.detect_all(rgb, intrinsics, cam_position, cam_rot, depth=depth, hsv=hsv)
+        dets = self.detect_all(rgb, intrinsics, cam_position, cam_rot, depth=depth, hsv=hsv,
+                               nearest_only=True)
         if not dets:
             return Measurement.not_seen(n_blobs=0)
         best = min(dets, key=lambda m: m.value[0])
-        best.extras["n_blobs"] = len(dets)
+        best.extras["n_candidates"] = len(dets)
         return best
 
     def detect_all(self, rgb, intrinsics, cam_position, cam_rot, *, depth=None,
-                   hsv=None) -> list[Measurement]:
-        """One Measurement per blob of the object colour (unsorted); [] if none."""
+                   hsv=None, nearest_only: bool = False) -> list[Measurement]:
+        """One Measurement per blob of the object colour (unsorted); [] if none.
+
+        nearest_only: measure only the candidates for the nearest blob (see measure).
+        """
         rgb = np.asarray(rgb)
         if rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.dtype != np.uint8:
             raise ValueError(f"rgb shape {rgb.shape} dtype {rgb.dtype}: must be (H, W, 3) uint8")
         check_intrinsics(intrinsics, rgb.shape)
+        pos, rot = np.asarray(cam_position, float), np.asarray(cam_rot, float)
         if hsv is None:
             hsv = cv2.cvtColor(rgb, cv2.COLOR_RGB2HSV)
         n, labels, stats, _ = cv2.connectedComponentsWithStats(self.mask(hsv), connectivity=8)
+        ks = np.arange(1, n)[stats[1:, cv2.CC_STAT_AREA] >= self.config.min_area_px]
+        if nearest_only and len(ks) > 1:
+            ks = ks[self._candidates(stats[ks], intrinsics, pos, rot)]
         out = []
-        for k in range(1, n):
-            if stats[k, cv2.CC_STAT_AREA] < self.config.min_area_px:
-                continue
+        for k in ks:
             x0, y0, w, h = (stats[k, i] for i in (cv2.CC_STAT_LEFT, cv2.CC_STAT_TOP,
                                                    cv2.CC_STAT_WIDTH, cv2.CC_STAT_HEIGHT))
             rows, cols = np.nonzero(labels[y0:y0 + h, x0:x0 + w] == k)
-            m = self._blob(rows + y0, cols + x0, intrinsics, np.asarray(cam_position, float),
-                           np.asarray(cam_rot, float), depth)
+            m = self._blob(rows + y0, cols + x0, intrinsics, pos, rot, depth)
             if m is not None:
                 out.append(m)
         return out
+
+    def _candidates(self, stats: np.ndarray, intr, pos, rot) -> np.ndarray:
+        """Boolean (K,) of blobs that may be the nearest: coarse range <= 1.15 x min + 0.6 m.
+
+        Coarse range: ground point under the bounding-box bottom centre; blobs cut by the
+        bottom border (base out of view) get range 0 and are always kept.
+        """
+        u = stats[:, cv2.CC_STAT_LEFT] + 0.5 * stats[:, cv2.CC_STAT_WIDTH]
+        v = (stats[:, cv2.CC_STAT_TOP] + stats[:, cv2.CC_STAT_HEIGHT]).astype(float)
+        xy, ok = backproject(u, v, intr, pos, rot)
+        rng = np.where(ok, np.hypot(*(xy - pos[:2]).T), np.inf)
+        rng[v >= intr["height"]] = 0.0
+        return rng <= 1.15 * rng.min() + 0.6
 
     def _blob(self, rows, cols, intr, pos, rot, depth) -> Measurement | None:
         c = self.config
@@ -177,11 +198,10 @@ class ObjectRoutine:
         run = max(_runs(np.sort(cols[rows == ref_row])), key=len)
         u = 0.5 * (run[0] + run[-1] + 1.0)
         u, sigma_u = self._side_corrected_u(u, v, rows, cols, flags, intr, pos, rot, plane_z)
-        xy, valid = backproject([u], [v], intr, pos, rot, plane_z)
-        if not valid[0] or np.hypot(*xy[0]) > c.max_range_m:
+        xy3, valid = backproject([u, u - 1.0, u + 1.0], [v, v, v], intr, pos, rot, plane_z)
+        if not valid.all() or np.hypot(*xy3[0]) > c.max_range_m:
             return None
-        normal = _iso_row_normal(u, v, intr, pos, rot, plane_z)
-        centre = xy[0] + sign * c.radius_m * normal
+        centre = xy3[0] + sign * c.radius_m * _iso_row_normal(xy3, pos)
         if depth is not None:
             centre = self._depth_centre(rows, cols, u, depth, intr, pos, rot, centre)
             flags.add("depth")
@@ -190,7 +210,7 @@ class ObjectRoutine:
         polar, cov = polar_from_xy(centre[None], cov_xy[None])
         cov = cov[0] + np.diag([c.min_sigma_distance_m**2, np.deg2rad(c.min_sigma_angle_deg)**2])
         expected_w = self._expected_width_px(centre, intr, pos, rot)
-        if cols.max() - cols.min() + 1 > c.merge_factor * expected_w + 2:
+        if cols.max() - cols.min() + 1 > c.merge_factor * expected_w + 1:
             flags.add("merged")
         return Measurement(value=polar[0], covariance=cov, seen=True, ground_xy=centre,
                            flags=frozenset(flags),

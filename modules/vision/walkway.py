@@ -55,9 +55,11 @@ class WalkwayRoutineConfig:
     """Edge points farther than this from the camera are ignored, metres."""
     min_edge_points: int = 6
     """Fewer edge points than this -> not seen."""
+    max_edge_points: int = 240
+    """More edge points than this are subsampled evenly (cost control)."""
     pixel_sigma_px: float = 0.5
     """Standard deviation of an edge point (pixels) propagated to the ground."""
-    angle_step_deg: float = 1.0
+    angle_step_deg: float = 2.0
     """Grid step of the direction search, degrees."""
     min_sigma_offset_m: float = 0.02
     """Floor on the offset standard deviation, metres."""
@@ -77,6 +79,9 @@ class WalkwayRoutineConfig:
                 raise ValueError(f"{f}={getattr(self, f)}: must be > 0")
         if self.min_edge_points < 3:
             raise ValueError(f"min_edge_points={self.min_edge_points}: must be >= 3")
+        if self.max_edge_points < self.min_edge_points:
+            raise ValueError(f"max_edge_points={self.max_edge_points}: must be >= "
+                             f"min_edge_points={self.min_edge_points}")
 
 
 def _wrap(a):
@@ -88,9 +93,11 @@ def edge_points(grey: np.ndarray, grass: np.ndarray):
     pts, side = [], []
     for a, b, s in ((grey, grass, 1.0), (grass, grey, -1.0)):
         i, j = np.nonzero(a[:, :-1] & b[:, 1:])  # horizontal neighbours
-        pts.append(np.c_[j + 1.0, i + 0.5]); side.append(np.tile([-s, 0.0], (len(i), 1)))
+        pts.append(np.column_stack([j + 1.0, i + 0.5]))
+        side.append(np.tile([-s, 0.0], (len(i), 1)))
         i, j = np.nonzero(a[:-1, :] & b[1:, :])  # vertical neighbours
-        pts.append(np.c_[j + 0.5, i + 1.0]); side.append(np.tile([0.0, -s], (len(i), 1)))
+        pts.append(np.column_stack([j + 0.5, i + 1.0]))
+        side.append(np.tile([0.0, -s], (len(i), 1)))
     return np.concatenate(pts), np.concatenate(side)
 
 
@@ -131,7 +138,10 @@ class WalkwayRoutine:
         ok &= ok2 & (np.hypot(*(p - pos[:2]).T) < c.max_edge_range_m)
         if ok.sum() < c.min_edge_points:
             return Measurement.not_seen(n_edge_points=int(ok.sum()))
-        p, g, uv = p[ok], q[ok] - p[ok], uv[ok]
+        idx = np.flatnonzero(ok)
+        if len(idx) > c.max_edge_points:
+            idx = idx[np.linspace(0, len(idx) - 1, c.max_edge_points).astype(int)]
+        p, g, uv = p[idx], q[idx] - p[idx], uv[idx]
         jac = backproject_jacobian(uv[:, 0], uv[:, 1], intrinsics, pos, rot)
         cov = c.pixel_sigma_px**2 * jac @ np.transpose(jac, (0, 2, 1))  # (N, 2, 2)
         fit = self._fit(p, g, cov)
@@ -161,7 +171,8 @@ class WalkwayRoutine:
         thetas = np.deg2rad(np.arange(0.0, 180.0, c.angle_step_deg))
         normals = np.stack([-np.sin(thetas), np.cos(thetas)], -1)  # (T, 2)
         s = normals @ p.T  # (T, N)
-        var = np.einsum("ti,nij,tj->tn", normals, cov, normals) + 1e-6
+        n0, n1 = normals[:, :1], normals[:, 1:]
+        var = n0**2 * cov[:, 0, 0] + 2 * n0 * n1 * cov[:, 0, 1] + n1**2 * cov[:, 1, 1] + 1e-6
         right = (normals @ g.T) > 0  # grey on the +n (left) side -> right edge
         w = 1.0 / var
         cost = np.zeros(len(thetas))
@@ -173,22 +184,20 @@ class WalkwayRoutine:
         k = int(np.argmin(cost))
         theta, is_right = thetas[k], right[k]
         keep = np.ones(len(p), bool)
-        for _ in range(4):
-            sol = self._gauss_newton(theta, p[keep], is_right[keep], cov[keep])
+        for iters in (4, 2):  # fit, trim 3-sigma outliers, refit once
+            sol = self._gauss_newton(theta, p[keep], is_right[keep], cov[keep], iters)
             if sol is None:
                 return None
             theta, c_l, c_r, cov3, res = sol
             new_keep = keep.copy()
             new_keep[keep] = np.abs(res) < 3.0 * max(1.0, np.sqrt(np.mean(res**2)))
-            if new_keep.sum() < c.min_edge_points:
-                break
-            if np.array_equal(new_keep, keep):
+            if new_keep.sum() < c.min_edge_points or new_keep.sum() == keep.sum():
                 break
             keep = new_keep
         n_r = int((is_right & keep).sum())
         return theta, c_l, c_r, cov3, int(keep.sum()) - n_r, n_r
 
-    def _gauss_newton(self, theta, p, is_right, cov, iters: int = 5):
+    def _gauss_newton(self, theta, p, is_right, cov, iters: int = 4):
         """Weighted LS of (theta, c_l, c_r); returns them, their covariance, normalised residuals."""
         c = self.config
         right = is_right.astype(float)
@@ -204,8 +213,8 @@ class WalkwayRoutine:
             jac[:-1, 1] = right - 1.0
             jac[:-1, 2] = -right
             jac[-1] = [0.0, 1.0, -1.0]
-            res = np.r_[p @ n - np.where(is_right, c_r, c_l), (c_l - c_r) - c.width_m]
-            sig_all = np.r_[sig, c.width_prior_sigma_m]
+            res = np.append(p @ n - np.where(is_right, c_r, c_l), (c_l - c_r) - c.width_m)
+            sig_all = np.append(sig, c.width_prior_sigma_m)
             jw, rw = jac / sig_all[:, None], res / sig_all
             h = jw.T @ jw
             try:

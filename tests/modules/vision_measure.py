@@ -19,7 +19,7 @@ sys.path.insert(0, os.path.dirname(__file__))
 
 import cv2  # noqa: E402
 import numpy as np  # noqa: E402
-from vision_scenes import HEIGHT_M, Pose, SceneRenderer, scene_xml  # noqa: E402
+from vision_scenes import Pose, SceneRenderer, scene_xml  # noqa: E402
 
 from modules.vision import LITTER, OBSTACLE, ObjectRoutine, WalkwayRoutine, evaluate  # noqa: E402
 
@@ -81,9 +81,12 @@ def run(scenes: int, frames: int, seed: int, size: tuple[int, int]) -> dict:
             ms["walkway"] = walk.measure(rgb, scene.intrinsics, pos, rot, hsv=hsv)
             t_vision += time.perf_counter() - t1
             t_render += t1 - t0
+            seg = scene.segmentation(pose)
             for k, xy in (("litter", lit), ("obstacle", obs)):
-                truth[k].append(nearest_visible(pose, xy, scene.visible_pixels(pose, k)))
-            truth["walkway"].append(np.array([pose.y_m, pose.heading_rad]))
+                truth[k].append(nearest_visible(pose, xy, scene.visible_pixels(pose, k, seg)))
+            walk_seen = scene.visible_pixels(pose, "walkway", seg)[0] >= 20
+            truth["walkway"].append(np.array([pose.y_m, pose.heading_rad]) if walk_seen
+                                    else np.full(2, np.nan))
             for k in est:
                 est[k].append(ms[k])
         scene.close()

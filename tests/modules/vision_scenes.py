@@ -137,13 +137,20 @@ class SceneRenderer:
         self.renderer.disable_depth_rendering()
         return rgb, z
 
-    def visible_pixels(self, pose: Pose, prefix: str) -> np.ndarray:
-        """Visible pixel count (K,) of each prop prefix0, prefix1, ... (segmentation render)."""
+    def segmentation(self, pose: Pose) -> np.ndarray:
+        """Geom id per pixel (H, W) int (-1 = background) from pose."""
         self._place(pose)
         self.renderer.enable_segmentation_rendering()
         seg = self.renderer.render()[..., 0].copy()
         self.renderer.disable_segmentation_rendering()
+        return seg
+
+    def visible_pixels(self, pose: Pose, prefix: str, seg: np.ndarray | None = None) -> np.ndarray:
+        """Visible pixel count (K,) of each geom prefix0, prefix1, ... (or of geom prefix)."""
+        seg = self.segmentation(pose) if seg is None else seg
         counts = np.bincount(seg[seg >= 0].ravel(), minlength=self.model.ngeom)
+        if prefix == "walkway":
+            return counts[[self.model.geom("walkway").id]]
         ids = []
         while True:
             try:

@@ -1,0 +1,89 @@
+"""Walkway routine on real MuJoCo renders with known offset and relative heading."""
+import numpy as np
+import pytest
+from vision_scenes import Pose, SceneRenderer, scene_xml
+
+from modules import discretize as dz
+from modules.vision import WalkwayRoutine, WalkwayRoutineConfig
+
+pytestmark = pytest.mark.render
+
+
+@pytest.fixture(scope="module")
+def scene():
+    s = SceneRenderer(scene_xml([(4.0, 0.3), (9.0, -0.9)], [(6.0, 1.0)]), height=96, width=128)
+    yield s
+    s.close()
+
+
+def _measure(scene, pose, **kw):
+    rgb = scene.render(pose)
+    pos, rot = pose.camera_in_ground()
+    return WalkwayRoutine().measure(rgb, scene.intrinsics, pos, rot, **kw)
+
+
+@pytest.mark.parametrize("y_m, heading_deg", [(0.0, 0.0), (0.5, 17.0), (-0.8, -30.0),
+                                              (0.9, -45.0), (-2.5, 55.0), (1.6, -20.0)])
+def test_offset_and_heading_of_an_offset_turned_avatar(scene, y_m, heading_deg):
+    """Walkway centre line y = 0 along +x: offset = y (left positive), heading = yaw."""
+    pose = Pose(x_m=1.0, y_m=y_m, heading_rad=np.deg2rad(heading_deg), roll_deg=1.0, yaw_deg=3.0)
+    m = _measure(scene, pose)
+    assert m.seen
+    assert abs(m.value[0] - y_m) < 0.05
+    assert abs(np.rad2deg(m.value[1]) - heading_deg) < 1.0
+    assert abs(dz.offset_bin(m.value[0]) - dz.offset_bin(y_m)) <= 1
+    assert abs(dz.heading_bin(m.value[1]) - dz.heading_bin(np.deg2rad(heading_deg))) <= 1
+    assert abs(m.extras["width_m"] - 2.0) < 0.1
+    assert np.all(np.linalg.eigvalsh(m.covariance) > 0)
+
+
+def test_higher_resolution_and_other_width():
+    scene = SceneRenderer(scene_xml(walkway_width_m=3.0, walkway_y_m=0.5), height=120, width=160)
+    try:
+        pose = Pose(y_m=-0.4, heading_rad=np.deg2rad(12.0))
+        rgb = scene.render(pose)
+    finally:
+        scene.close()
+    pos, rot = pose.camera_in_ground()
+    m = WalkwayRoutine(WalkwayRoutineConfig(width_m=3.0)).measure(rgb, scene.intrinsics, pos, rot)
+    assert abs(m.value[0] - (-0.9)) < 0.05 and abs(np.rad2deg(m.value[1]) - 12.0) < 1.0
+
+
+def test_only_one_edge_visible(scene):
+    """Standing beside the walkway, turned so that only its near edge is in view."""
+    pose = Pose(y_m=-3.0, heading_rad=np.deg2rad(-35.0))
+    m = _measure(scene, pose)
+    assert m.seen and min(m.extras["n_left"], m.extras["n_right"]) < 3 and "one_edge" in m.flags
+    assert abs(m.value[0] - (-3.0)) < 0.25 and abs(np.rad2deg(m.value[1]) + 35.0) < 2.0
+
+
+def test_nothing_in_view(scene):
+    pose = Pose(y_m=4.0, heading_rad=np.deg2rad(90.0))  # looking away from the walkway
+    m = _measure(scene, pose)
+    assert not m.seen and np.isnan(m.value).all()
+
+
+def test_heading_prior_selects_the_direction_branch(scene):
+    """Seen from the image alone, walking along -x looks like walking along +x."""
+    pose = Pose(y_m=0.4, heading_rad=np.deg2rad(170.0))
+    m0 = _measure(scene, pose)
+    m1 = _measure(scene, pose, heading_prior_rad=np.pi)
+    assert abs(np.rad2deg(m0.value[1]) - (-10.0)) < 1.0 and abs(m0.value[0] + 0.4) < 0.05
+    assert abs(np.rad2deg(dz.wrap_angle(m1.value[1] - np.deg2rad(170.0)))) < 1.0
+    assert abs(m1.value[0] - 0.4) < 0.05
+
+
+def test_edge_lines_project_onto_the_image(scene):
+    pose = Pose()
+    m = _measure(scene, pose)
+    lines = m.extras["edge_lines_px"]
+    assert lines.shape == (2, 2, 2) and np.isfinite(lines).all()
+    # the left edge appears left of the right edge near the feet
+    assert lines[0, 0, 0] < lines[1, 0, 0]
+
+
+def test_input_validation():
+    with pytest.raises(ValueError, match="max_edge_points"):
+        WalkwayRoutineConfig(min_edge_points=10, max_edge_points=5)
+    with pytest.raises(ValueError, match="uint8"):
+        WalkwayRoutine().measure(np.zeros((4, 4, 3), np.float32), {}, np.zeros(3), np.eye(3))
