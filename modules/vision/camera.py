@@ -67,6 +67,21 @@ def pixel_rays(u, v, intrinsics: Mapping, rot: np.ndarray) -> np.ndarray:
     return d_cam @ np.asarray(rot, float).T
 
 
+def ground_range(intrinsics: Mapping, position, rot) -> np.ndarray:
+    """Horizontal distance (H, W) metres from the camera to where each pixel-centre ray
+    meets the ground z = 0; inf for rays at or above the horizon."""
+    pos, rot = np.asarray(position, float), np.asarray(rot, float)
+    u = np.arange(int(intrinsics["width"])) + 0.5
+    v = np.arange(int(intrinsics["height"])) + 0.5
+    xn = ((u - intrinsics["cx"]) / intrinsics["fx"])[None, :]
+    yn = (-(v - intrinsics["cy"]) / intrinsics["fy"])[:, None]
+    d = [rot[k, 0] * xn + rot[k, 1] * yn - rot[k, 2] for k in range(3)]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = -pos[2] / d[2]
+        r = t * np.hypot(d[0], d[1])
+    return np.where((d[2] < 0) & np.isfinite(r), r, np.inf)
+
+
 def backproject(u, v, intrinsics: Mapping, position, rot, plane_z: float = 0.0):
     """Intersect pixel rays with the horizontal plane z = plane_z.
 

@@ -25,8 +25,8 @@ from collections.abc import Mapping
 import cv2
 import numpy as np
 
-from modules.vision.camera import (backproject, backproject_jacobian, check_intrinsics,
-                                   pixel_rays, polar_from_xy)
+from modules.vision.camera import (backproject, backproject_jacobian, ground_range,
+                                   check_intrinsics, pixel_rays, polar_from_xy)
 from modules.vision.measurement import Measurement
 
 
@@ -60,8 +60,10 @@ class ObjectRoutineConfig:
     """Floor on the distance standard deviation (model error), metres."""
     min_sigma_angle_deg: float = 0.3
     """Floor on the angle standard deviation (model error), degrees."""
-    max_range_m: float = 80.0
-    """Blobs whose contact point back-projects farther than this are dropped, metres."""
+    max_range_m: float = 30.0
+    """Pixels whose ray meets the ground farther than this (or never) are ignored, and so
+    are blobs whose contact point lies beyond it, metres (the last distance bin starts
+    at 20 m; a 0.4 m wide object at 30 m is one pixel wide at 96x128)."""
     merge_factor: float = 1.4
     """A blob wider than merge_factor x the expected object width + 1 px is flagged "merged"."""
 
@@ -110,10 +112,17 @@ class ObjectRoutine:
     def __init__(self, config: ObjectRoutineConfig = LITTER):
         self.config = config
 
-    def mask(self, hsv: np.ndarray) -> np.ndarray:
-        """uint8 (H, W) mask (255 = object colour) of an HSV image (H, W, 3) uint8."""
+    def mask(self, hsv: np.ndarray, ground: np.ndarray | None = None) -> np.ndarray:
+        """uint8 (H, W) mask (255 = object colour) of an HSV image (H, W, 3) uint8.
+
+        ground: optional boolean (H, W) of pixels whose ray meets the ground within
+        max_range_m; an object's lowest pixels always do, so sky (above the horizon, or
+        beyond a clipped/finite ground plane) cannot make blobs.
+        """
         c = self.config
         m = cv2.inRange(hsv, (c.hue_min, c.sat_min, c.val_min), (c.hue_max, 255, 255))
+        if ground is not None:
+            m[~ground] = 0
         if c.close_px > 1:
             m = cv2.morphologyEx(m, cv2.MORPH_CLOSE, np.ones((c.close_px, c.close_px), np.uint8))
         return m
@@ -150,7 +159,8 @@ class ObjectRoutine:
         pos, rot = np.asarray(cam_position, float), np.asarray(cam_rot, float)
         if hsv is None:
             hsv = cv2.cvtColor(rgb, cv2.COLOR_RGB2HSV)
-        n, labels, stats, _ = cv2.connectedComponentsWithStats(self.mask(hsv), connectivity=8)
+        mask = self.mask(hsv, ground_range(intrinsics, pos, rot) < self.config.max_range_m)
+        n, labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
         ks = np.arange(1, n)[stats[1:, cv2.CC_STAT_AREA] >= self.config.min_area_px]
         if nearest_only and len(ks) > 1:
             ks = ks[self._candidates(stats[ks], intrinsics, pos, rot)]

@@ -62,3 +62,14 @@ def test_polar_convention_positive_left():
     assert polar[0, 1] == pytest.approx(np.pi / 4) and polar[1, 1] < 0
     assert polar[0, 0] == pytest.approx(np.sqrt(8))
     assert cov[0, 0, 0] == pytest.approx(0.01) and cov[0, 1, 1] == pytest.approx(0.01 / 8)
+
+
+def test_ground_range_matches_backprojection():
+    from modules.vision.camera import ground_range
+    pos, rot = np.array([0.1, 0.0, 1.6]), camera_rotation(pitch_deg=10.0, roll_deg=5.0)
+    rng = ground_range(INTR, pos, rot)
+    v, u = np.mgrid[0:96, 0:128] + 0.5
+    xy, ok = backproject(u.ravel(), v.ravel(), INTR, pos, rot)
+    assert ok.any() and (~ok).any()
+    np.testing.assert_array_equal(np.isfinite(rng).ravel(), ok)
+    np.testing.assert_allclose(rng.ravel()[ok], np.hypot(*(xy[ok] - pos[:2]).T), rtol=1e-9)

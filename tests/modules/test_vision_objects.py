@@ -137,3 +137,36 @@ def test_input_validation():
         routine.measure(np.zeros((10, 10, 3), np.uint8), intr, np.zeros(3), np.eye(3))
     with pytest.raises(ValueError, match="hue_min"):
         ObjectRoutineConfig(hue_min=200)
+
+
+def _render(xml, pose, size=(96, 128)):
+    scene = SceneRenderer(xml, height=size[0], width=size[1])
+    try:
+        return scene.render(pose), scene.intrinsics
+    finally:
+        scene.close()
+
+
+def test_saturated_blue_sky_is_not_an_obstacle():
+    pose = Pose(pitch_deg=5.0)  # lots of sky in view
+    sky = ((0.15, 0.35, 0.90), (0.20, 0.40, 0.95))
+    rgb, intr = _render(scene_xml([], [], sky_rgb=sky), pose)
+    pos, rot = pose.camera_in_ground()
+    assert ObjectRoutine(OBSTACLE).mask(__import__("cv2").cvtColor(rgb, 41)).any()  # sky matches
+    assert not ObjectRoutine(OBSTACLE).measure(rgb, intr, pos, rot).seen  # but is above the horizon
+    rgb, intr = _render(scene_xml([], [(6.0, 0.5)], sky_rgb=sky), pose)
+    m = ObjectRoutine(OBSTACLE).measure(rgb, intr, pos, rot)
+    d, a = _truth(pose, (6.0, 0.5))
+    assert m.seen and abs(m.value[0] - d) < 0.3 and abs(np.rad2deg(m.value[1] - a)) < 1.5
+
+
+@pytest.mark.parametrize("light_scale", [0.5, 1.6])
+def test_dim_and_bright_lighting(light_scale):
+    pose = Pose()
+    xy_l, xy_o = (3.0, -0.6), (7.0, 1.2)
+    rgb, intr = _render(scene_xml([xy_l], [xy_o], light_scale=light_scale), pose)
+    pos, rot = pose.camera_in_ground()
+    for cfg, xy in ((LITTER, xy_l), (OBSTACLE, xy_o)):
+        m = ObjectRoutine(cfg).measure(rgb, intr, pos, rot)
+        d, a = _truth(pose, xy)
+        assert m.seen and abs(m.value[0] - d) < 0.05 * d and abs(np.rad2deg(m.value[1] - a)) < 1.5

@@ -29,8 +29,15 @@ def _rgba(c) -> str:
 
 
 def scene_xml(litter_xy=(), obstacle_xy=(), *, walkway_width_m: float = 2.0,
-              walkway_y_m: float = 0.0, light_dir=(0.3, 0.2, -1.0)) -> str:
-    """MJCF text of a test scene; objects at world ground positions (x, y) in metres."""
+              walkway_y_m: float = 0.0, light_dir=(0.3, 0.2, -1.0), light_scale: float = 1.0,
+              sky_rgb=((0.70, 0.82, 0.95), (0.85, 0.90, 0.97))) -> str:
+    """MJCF text of a test scene; objects at world ground positions (x, y) in metres.
+
+    light_scale multiplies the headlight and the directional light; sky_rgb is the
+    skybox gradient (rgb1, rgb2).
+    """
+    amb, dif, sun = (f"{light_scale * x:g} " * 3 for x in (0.35, 0.35, 0.6))
+    sky1, sky2 = (" ".join(f"{x:g}" for x in c) for c in sky_rgb)
     props = []
     for kind, rgba, xys in (("litter", LITTER_RGBA, litter_xy),
                             ("obstacle", OBSTACLE_RGBA, obstacle_xy)):
@@ -44,15 +51,15 @@ def scene_xml(litter_xy=(), obstacle_xy=(), *, walkway_width_m: float = 2.0,
   <statistic extent="1" center="0 0 0"/>
   <visual>
     <quality shadowsize="0" offsamples="0" numslices="12" numstacks="6"/>
-    <headlight ambient="0.35 0.35 0.35" diffuse="0.35 0.35 0.35" specular="0.1 0.1 0.1"/>
+    <headlight ambient="{amb}" diffuse="{dif}" specular="0.1 0.1 0.1"/>
     <map znear="0.01" zfar="100"/>
   </visual>
   <asset>
-    <texture name="sky" type="skybox" builtin="gradient" rgb1="0.70 0.82 0.95"
-             rgb2="0.85 0.90 0.97" width="64" height="64"/>
+    <texture name="sky" type="skybox" builtin="gradient" rgb1="{sky1}"
+             rgb2="{sky2}" width="64" height="64"/>
   </asset>
   <worldbody>
-    <light directional="true" dir="{ld}" diffuse="0.6 0.6 0.6" castshadow="false"/>
+    <light directional="true" dir="{ld}" diffuse="{sun}" castshadow="false"/>
     <geom name="grass" type="plane" size="200 200 0.1" rgba="{_rgba(GRASS_RGBA)}"/>
     <geom name="walkway" type="box" size="200 {walkway_width_m / 2} 0.001"
           pos="0 {walkway_y_m} 0.001" rgba="{_rgba(WALKWAY_RGBA)}"/>

@@ -1,0 +1,51 @@
+"""Annotated frames for contact sheets: detections, fitted walkway edges, states."""
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import cv2
+import numpy as np
+
+from modules import discretize as dz
+from modules.vision.measurement import Measurement
+
+COLOURS = {"litter": (255, 255, 0), "obstacle": (0, 255, 255), "walkway": (255, 128, 0)}
+"""Annotation colours (RGB) per routine: yellow, cyan, orange."""
+
+
+def state_text(name: str, m: Measurement) -> str:
+    """One-line summary: value and discrete state, or "not seen"."""
+    if not m.seen:
+        return f"{name}: not seen"
+    if name == "walkway":
+        s = int(dz.walkway_state(m.value[0], m.value[1]))
+        return f"walk off {m.value[0]:+.2f}m hd {np.rad2deg(m.value[1]):+.0f}d s{s}"
+    s = int(dz.object_state(m.value[0], m.value[1]))
+    return f"{name[:3]} {m.value[0]:.1f}m {np.rad2deg(m.value[1]):+.0f}d s{s}"
+
+
+def annotate(rgb: np.ndarray, measurements: Mapping[str, Measurement], *,
+             scale: int = 3) -> np.ndarray:
+    """Upscaled copy (H*scale, W*scale, 3) uint8 of rgb with the measurements drawn.
+
+    Objects: bounding box and contact pixel; walkway: both fitted edges; one text line
+    per routine (value and state index) at the top.
+    """
+    if scale < 1:
+        raise ValueError(f"scale={scale}: must be >= 1")
+    img = cv2.resize(np.asarray(rgb), None, fx=scale, fy=scale, interpolation=cv2.INTER_NEAREST)
+    for k, (name, m) in enumerate(measurements.items()):
+        col = COLOURS.get(name, (255, 255, 255))
+        if m.seen and "bbox" in m.extras:
+            x0, y0, x1, y1 = (int(round(t * scale)) for t in m.extras["bbox"])
+            cv2.rectangle(img, (x0, y0), (x1 - 1, y1 - 1), col, 1)
+            u, v = m.extras["pixel"]
+            cv2.circle(img, (int(u * scale), int(v * scale)), 3, col, -1)
+        if m.seen and "edge_lines_px" in m.extras:
+            for line in m.extras["edge_lines_px"]:
+                if np.isfinite(line).all():
+                    p0, p1 = (tuple(int(round(c * scale)) for c in pt) for pt in line)
+                    cv2.line(img, p0, p1, col, 1, cv2.LINE_AA)
+        cv2.putText(img, state_text(name, m), (3, 11 + 11 * k), cv2.FONT_HERSHEY_SIMPLEX,
+                    0.33, col, 1, cv2.LINE_AA)
+    return img

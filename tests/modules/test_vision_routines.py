@@ -1,0 +1,42 @@
+"""VisualRoutines bundle and the annotation helper on a rendered frame."""
+import cv2
+import numpy as np
+import pytest
+from vision_scenes import Pose, SceneRenderer, scene_xml
+
+from modules.vision import VisualRoutines, annotate, state_text
+
+
+@pytest.fixture(scope="module")
+def frame():
+    scene = SceneRenderer(scene_xml([(3.0, 0.4)], [(5.0, -0.8)]))
+    pose = Pose(y_m=0.3, heading_rad=0.1)
+    try:
+        rgb = scene.render(pose)
+    finally:
+        scene.close()
+    return rgb, scene.intrinsics, *pose.camera_in_ground()
+
+
+@pytest.mark.render
+def test_measure_all_equals_single_routines(frame):
+    rgb, intr, pos, rot = frame
+    v = VisualRoutines()
+    all_ = v.measure_all(rgb, intr, pos, rot)
+    assert set(all_) == {"litter", "obstacle", "walkway"} and all(m.seen for m in all_.values())
+    for name, m in all_.items():
+        np.testing.assert_array_equal(m.value, v.measure(name, rgb, intr, pos, rot).value)
+    with pytest.raises(ValueError, match="name="):
+        v.measure("predator", rgb, intr, pos, rot)
+
+
+@pytest.mark.render
+def test_annotate_draws_and_upscales(frame):
+    rgb, intr, pos, rot = frame
+    ms = VisualRoutines().measure_all(rgb, intr, pos, rot)
+    img = annotate(rgb, ms, scale=3)
+    plain = cv2.resize(rgb, None, fx=3, fy=3, interpolation=cv2.INTER_NEAREST)
+    assert img.shape == (288, 384, 3) and img.dtype == np.uint8
+    assert (img != plain).any(axis=2).mean() > 0.005
+    assert "s" in state_text("litter", ms["litter"]) and "not seen" in state_text(
+        "litter", type(ms["litter"]).not_seen())
