@@ -59,12 +59,16 @@ class WalkwayRoutineConfig:
     """More edge points than this are subsampled evenly (cost control)."""
     pixel_sigma_px: float = 0.5
     """Standard deviation of an edge point (pixels) propagated to the ground."""
-    angle_step_deg: float = 2.0
+    angle_step_deg: float = 3.0
     """Grid step of the direction search, degrees."""
     min_sigma_offset_m: float = 0.02
     """Floor on the offset standard deviation, metres."""
     min_sigma_heading_deg: float = 0.5
     """Floor on the heading standard deviation, degrees."""
+    side_min_cos: float = 0.3
+    """After the direction search, edge points whose step to the grey side is more
+    along the walkway than across (|cos| to the normal below this) are dropped: they
+    lie on a walkway end or an occluder, not on a side edge."""
 
     def __post_init__(self):
         for f in ("grey_sat_max", "grey_val_min", "grass_sat_min", "grass_val_min"):
@@ -79,6 +83,8 @@ class WalkwayRoutineConfig:
                 raise ValueError(f"{f}={getattr(self, f)}: must be > 0")
         if self.min_edge_points < 3:
             raise ValueError(f"min_edge_points={self.min_edge_points}: must be >= 3")
+        if not 0.0 <= self.side_min_cos < 1.0:
+            raise ValueError(f"side_min_cos={self.side_min_cos}: must be in [0, 1)")
         if self.max_edge_points < self.min_edge_points:
             raise ValueError(f"max_edge_points={self.max_edge_points}: must be >= "
                              f"min_edge_points={self.min_edge_points}")
@@ -183,8 +189,11 @@ class WalkwayRoutine:
             cost += (wg * (s - mean[:, None])**2).sum(1)
         k = int(np.argmin(cost))
         theta, is_right = thetas[k], right[k]
-        keep = np.ones(len(p), bool)
-        for iters in (4, 2):  # fit, trim 3-sigma outliers, refit once
+        across = np.abs(normals[k] @ g.T) / (np.linalg.norm(g, axis=1) + 1e-12)
+        keep = across >= c.side_min_cos
+        if keep.sum() < c.min_edge_points:
+            return None
+        for iters in (3, 2):  # fit, trim 3-sigma outliers, refit once
             sol = self._gauss_newton(theta, p[keep], is_right[keep], cov[keep], iters)
             if sol is None:
                 return None

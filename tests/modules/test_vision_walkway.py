@@ -87,3 +87,18 @@ def test_input_validation():
         WalkwayRoutineConfig(min_edge_points=10, max_edge_points=5)
     with pytest.raises(ValueError, match="uint8"):
         WalkwayRoutine().measure(np.zeros((4, 4, 3), np.float32), {}, np.zeros(3), np.eye(3))
+
+
+def test_walkway_end_in_view_does_not_bias_the_fit():
+    scene = SceneRenderer(scene_xml(walkway_end_x_m=6.0), height=96, width=128)
+    try:
+        pose = Pose(y_m=0.3, heading_rad=np.deg2rad(10.0))
+        rgb = scene.render(pose)
+    finally:
+        scene.close()
+    centre = rgb[30:40, 60:68].astype(int)
+    assert (centre[..., 1] > centre[..., 0] + 30).all()  # grass beyond the end, mid-image
+    pos, rot = pose.camera_in_ground()
+    m = WalkwayRoutine().measure(rgb, scene.intrinsics, pos, rot)
+    assert abs(m.value[0] - 0.3) < 0.05 and abs(np.rad2deg(m.value[1]) - 10.0) < 1.0
+    assert m.extras["n_left"] + m.extras["n_right"] < m.extras["n_edge_points"]  # end dropped

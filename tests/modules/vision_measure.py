@@ -2,7 +2,7 @@
 
 Random object layouts and camera poses from seeds (the routines' defaults were never
 tuned on them), rendered with MuJoCo EGL at each requested resolution; prints a JSON
-dict {"<H>x<W>": {"accuracy": evaluate(...), "within_10m": ..., "cost": ...}}.
+dict {"<H>x<W>": {"accuracy": evaluate(...), "fov_within_10m": ..., "cost": ...}}.
 
     MUJOCO_GL=egl PYTHONPATH=. python tests/modules/vision_measure.py --scenes 10 --frames 40
 """
@@ -17,14 +17,13 @@ import time
 os.environ.setdefault("MUJOCO_GL", "egl")
 sys.path.insert(0, os.path.dirname(__file__))
 
-import cv2  # noqa: E402
 import numpy as np  # noqa: E402
 from vision_scenes import Pose, SceneRenderer, scene_xml  # noqa: E402
 
-from modules.vision import LITTER, OBSTACLE, ObjectRoutine, WalkwayRoutine, evaluate  # noqa: E402
+from modules.vision import ROUTINE_NAMES, VisualRoutines, evaluate  # noqa: E402
 
 
-def random_layout(rng: np.random.Generator, n_each: int = 10):
+def random_layout(rng: np.random.Generator, n_each: int = 20):
     """Litter and obstacle world (x, y) arrays (n_each, 2), >= 0.6 m apart."""
     pts: list = []
     while len(pts) < 2 * n_each:
@@ -59,28 +58,19 @@ def nearest_visible(pose: Pose, xy_world: np.ndarray, visible_px: np.ndarray,
     return np.array([d[k], a[k]])
 
 
-def run(scenes: int, frames: int, seed: int, size: tuple[int, int]) -> dict:
-    """Accuracy (evaluate dict) and cost (ms per frame) at one resolution (H, W)."""
-    routines = {"litter": ObjectRoutine(LITTER), "obstacle": ObjectRoutine(OBSTACLE)}
-    walk = WalkwayRoutine()
-    est = {k: [] for k in ("litter", "obstacle", "walkway")}
+def run(scenes: int, frames: int, seed: int, size: tuple[int, int], n_each: int) -> dict:
+    """Accuracy (evaluate dicts) at one resolution (H, W) over scenes x frames renders."""
+    vision = VisualRoutines()
+    est = {k: [] for k in ROUTINE_NAMES}
     truth = {k: [] for k in est}
-    t_render = t_vision = 0.0
     for child in np.random.SeedSequence(seed).spawn(scenes):
         rng = np.random.default_rng(child)
-        lit, obs = random_layout(rng)
+        lit, obs = random_layout(rng, n_each)
         scene = SceneRenderer(scene_xml(lit, obs), height=size[0], width=size[1])
         for _ in range(frames):
             pose = random_pose(rng)
-            t0 = time.perf_counter()
             rgb = scene.render(pose)
-            t1 = time.perf_counter()
-            pos, rot = pose.camera_in_ground()
-            hsv = cv2.cvtColor(rgb, cv2.COLOR_RGB2HSV)
-            ms = {k: r.measure(rgb, scene.intrinsics, pos, rot, hsv=hsv) for k, r in routines.items()}
-            ms["walkway"] = walk.measure(rgb, scene.intrinsics, pos, rot, hsv=hsv)
-            t_vision += time.perf_counter() - t1
-            t_render += t1 - t0
+            ms = vision.measure_all(rgb, scene.intrinsics, *pose.camera_in_ground())
             seg = scene.segmentation(pose)
             for k, xy in (("litter", lit), ("obstacle", obs)):
                 truth[k].append(nearest_visible(pose, xy, scene.visible_pixels(pose, k, seg)))
@@ -91,16 +81,47 @@ def run(scenes: int, frames: int, seed: int, size: tuple[int, int]) -> dict:
                 est[k].append(ms[k])
         scene.close()
     truth = {k: np.array(v) for k, v in truth.items()}
-    acc = evaluate(est, truth)
     near = {}
     for k in ("litter", "obstacle"):
         # the issue's target set: in the field of view (|angle| < 50 deg) within 10 m
         sel = ~((truth[k][:, 0] > 10.0) | (np.abs(truth[k][:, 1]) >= np.deg2rad(50)))
         near[k] = evaluate({k: [m for m, s in zip(est[k], sel) if s]}, {k: truth[k][sel]})[k]
-    n = scenes * frames
-    return {"accuracy": acc, "within_10m": near,
-            "cost": {"render_ms": 1e3 * t_render / n, "routines_ms": 1e3 * t_vision / n,
-                     "ratio_routines_to_render": t_vision / t_render}}
+    return {"accuracy": evaluate(est, truth), "fov_within_10m": near}
+
+
+def cost(frames: int, seed: int, size: tuple[int, int], n_each: int, repeats: int = 5) -> dict:
+    """Milliseconds per frame of the bare render and of each routine, and their ratios.
+
+    One scene with 2 x n_each props; each timing is the best of `repeats` passes over the
+    same frames (the machine is shared), measured in the same process and run.
+    """
+    rng = np.random.default_rng(seed)
+    lit, obs = random_layout(rng, n_each)
+    scene = SceneRenderer(scene_xml(lit, obs), height=size[0], width=size[1])
+    poses = [random_pose(rng) for _ in range(frames)]
+    cams = [p.camera_in_ground() for p in poses]
+    rgbs = [scene.render(p) for p in poses]
+    vision = VisualRoutines()
+    intr = scene.intrinsics
+
+    def best(fn) -> float:
+        out = np.inf
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            for k in range(frames):
+                fn(k)
+            out = min(out, (time.perf_counter() - t0) / frames * 1e3)
+        return out
+
+    res = {"render_ms": best(lambda k: scene.render(poses[k]))}
+    for name in ROUTINE_NAMES:
+        res[f"{name}_ms"] = best(lambda k: vision.measure(name, rgbs[k], intr, *cams[k]))
+    res["all_three_ms"] = best(lambda k: vision.measure_all(rgbs[k], intr, *cams[k]))
+    scene.close()
+    for name in (*ROUTINE_NAMES, "all_three"):
+        res[f"{name}_to_render"] = res[f"{name}_ms"] / res["render_ms"]
+    res["n_props"] = 2 * n_each
+    return res
 
 
 def main(argv=None) -> int:
@@ -109,12 +130,15 @@ def main(argv=None) -> int:
     ap.add_argument("--frames", type=int, default=40)
     ap.add_argument("--seed", type=int, default=12345)
     ap.add_argument("--sizes", default="96x128,120x160", help="comma-separated HxW")
+    ap.add_argument("--objects", type=int, default=20, help="litter and obstacles each")
+    ap.add_argument("--cost-frames", type=int, default=100)
     ap.add_argument("--out", default="", help="write the JSON here too")
     args = ap.parse_args(argv)
     res = {}
     for s in args.sizes.split(","):
         h, w = (int(x) for x in s.split("x"))
-        res[s] = run(args.scenes, args.frames, args.seed, (h, w))
+        res[s] = run(args.scenes, args.frames, args.seed, (h, w), args.objects)
+        res[s]["cost"] = cost(args.cost_frames, args.seed, (h, w), 38)
     text = json.dumps(res, indent=1)
     print(text)
     if args.out:

@@ -30,12 +30,14 @@ def _rgba(c) -> str:
 
 def scene_xml(litter_xy=(), obstacle_xy=(), *, walkway_width_m: float = 2.0,
               walkway_y_m: float = 0.0, light_dir=(0.3, 0.2, -1.0), light_scale: float = 1.0,
-              sky_rgb=((0.70, 0.82, 0.95), (0.85, 0.90, 0.97))) -> str:
+              sky_rgb=((0.70, 0.82, 0.95), (0.85, 0.90, 0.97)),
+              walkway_end_x_m: float = 200.0) -> str:
     """MJCF text of a test scene; objects at world ground positions (x, y) in metres.
 
     light_scale multiplies the headlight and the directional light; sky_rgb is the
-    skybox gradient (rgb1, rgb2).
+    skybox gradient (rgb1, rgb2); the walkway spans x in [-200, walkway_end_x_m].
     """
+    half_len, mid_x = (walkway_end_x_m + 200.0) / 2, (walkway_end_x_m - 200.0) / 2
     amb, dif, sun = (f"{light_scale * x:g} " * 3 for x in (0.35, 0.35, 0.6))
     sky1, sky2 = (" ".join(f"{x:g}" for x in c) for c in sky_rgb)
     props = []
@@ -61,8 +63,8 @@ def scene_xml(litter_xy=(), obstacle_xy=(), *, walkway_width_m: float = 2.0,
   <worldbody>
     <light directional="true" dir="{ld}" diffuse="{sun}" castshadow="false"/>
     <geom name="grass" type="plane" size="200 200 0.1" rgba="{_rgba(GRASS_RGBA)}"/>
-    <geom name="walkway" type="box" size="200 {walkway_width_m / 2} 0.001"
-          pos="0 {walkway_y_m} 0.001" rgba="{_rgba(WALKWAY_RGBA)}"/>
+    <geom name="walkway" type="box" size="{half_len} {walkway_width_m / 2} 0.001"
+          pos="{mid_x} {walkway_y_m} 0.001" rgba="{_rgba(WALKWAY_RGBA)}"/>
     {''.join(props)}
     <camera name="eye" pos="0 0 1.6" fovy="{FOVY_DEG}"/>
   </worldbody>
