@@ -7,8 +7,11 @@ is within one bin in BOTH dimensions of the true state; a miss counts as wrong; 
 walkway heading bins are circular), and median / 90th-percentile absolute errors over
 the detected frames: objects angle_error_deg_*, distance_error_m_*,
 distance_error_rel_* (|d_est - d| / d); walkway offset_error_m_*, heading_error_deg_*
-(wrapped). The same, without the nested level, per band under "bands": objects by
-true distance, walkway by |true offset|. Empty sets give None.
+(wrapped). With standard deviations given (evaluate() takes them from the
+covariances) also the covariance consistency <error>_z_median = median |error| / sigma
+(about 0.67 when the covariance is calibrated, smaller when it is conservative). The
+same, without the nested level, per band under "bands": objects by true distance,
+walkway by |true offset|. Empty sets give None.
 """
 from __future__ import annotations
 
@@ -40,8 +43,9 @@ def _states(kind: str, v: np.ndarray, object_bins, walkway_bins):
     return dz.distance_bin(v[:, 0], object_bins), dz.angle_bin(v[:, 1], object_bins)
 
 
-def _metrics(kind, est, seen, truth, object_bins, walkway_bins) -> dict:
-    """Metrics of N frames whose truth (N, 2) is present; est (N, 2), seen (N,) bool."""
+def _metrics(kind, est, seen, truth, object_bins, walkway_bins, sigma=None) -> dict:
+    """Metrics of N frames whose truth (N, 2) is present; est (N, 2), seen (N,) bool;
+    sigma: optional (N, 2) standard deviations of est."""
     n = len(truth)
     out: dict = {"n": n, "detection_rate": float(seen.mean()) if n else None}
     e, t = est[seen], truth[seen]
@@ -66,16 +70,25 @@ def _metrics(kind, est, seen, truth, object_bins, walkway_bins) -> dict:
     for name, x in errs.items():
         out[f"{name}_median"] = _stat(x, 50)
         out[f"{name}_p90"] = _stat(x, 90)
+    if sigma is not None:
+        raw = np.abs(e - t)
+        raw[:, 1] = np.abs(dz.wrap_angle(e[:, 1] - t[:, 1]))
+        z = raw / sigma[seen]
+        names = ("offset", "heading") if kind == "walkway" else ("distance", "angle")
+        for k, name in enumerate(names):
+            out[f"{name}_z_median"] = _stat(z[:, k], 50)
     return out
 
 
 def evaluate_arrays(kind: str, est: np.ndarray, seen: np.ndarray, truth: np.ndarray, *,
+                    sigma: np.ndarray | None = None,
                     object_bins: dz.ObjectBinsConfig = dz.ObjectBinsConfig(),
                     walkway_bins: dz.WalkwayBinsConfig = dz.WalkwayBinsConfig()) -> dict:
     """Metrics of one routine. kind "walkway" or an object routine ("litter", "obstacle").
 
     est: (N, 2) estimated values (ignored where not seen); seen: (N,) bool;
-    truth: (N, 2) true values, a row of NaN where there is nothing to see.
+    truth: (N, 2) true values, a row of NaN where there is nothing to see;
+    sigma: optional (N, 2) standard deviations of est (adds the *_z_median keys).
     """
     est, truth = np.asarray(est, float).reshape(-1, 2), np.asarray(truth, float).reshape(-1, 2)
     seen = np.asarray(seen, bool).reshape(-1)
@@ -84,7 +97,9 @@ def evaluate_arrays(kind: str, est: np.ndarray, seen: np.ndarray, truth: np.ndar
     if np.isnan(est[seen]).any():
         raise ValueError("est has NaN rows marked seen")
     present = ~np.isnan(truth).any(axis=1)
-    out = _metrics(kind, est[present], seen[present], truth[present], object_bins, walkway_bins)
+    sig = None if sigma is None else np.asarray(sigma, float).reshape(-1, 2)[present]
+    out = _metrics(kind, est[present], seen[present], truth[present], object_bins,
+                   walkway_bins, sig)
     n_absent = int((~present).sum())
     out["n_absent"] = n_absent
     out["false_positive_rate"] = float(seen[~present].mean()) if n_absent else None
@@ -95,7 +110,7 @@ def evaluate_arrays(kind: str, est: np.ndarray, seen: np.ndarray, truth: np.ndar
         sel = (key >= lo) & (key < hi)
         out["bands"][_band_name(lo, hi)] = _metrics(
             kind, est[present][sel], seen[present][sel], truth[present][sel],
-            object_bins, walkway_bins)
+            object_bins, walkway_bins, None if sig is None else sig[sel])
     return out
 
 
@@ -111,6 +126,8 @@ def evaluate(estimates: Mapping[str, Sequence[Measurement]], truths: Mapping[str
         ms = estimates[name]
         est = np.array([m.value if m.seen else (0.0, 0.0) for m in ms], float).reshape(-1, 2)
         seen = np.array([m.seen for m in ms], bool)
+        sigma = np.array([np.sqrt(np.diag(m.covariance)) if m.seen else (1.0, 1.0)
+                          for m in ms], float).reshape(-1, 2)
         out[name] = evaluate_arrays("walkway" if name == "walkway" else name, est, seen,
-                                    truth, **bins)
+                                    truth, sigma=sigma, **bins)
     return out

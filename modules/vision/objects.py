@@ -52,10 +52,15 @@ class ObjectRoutineConfig:
     close_px: int = 0
     """Side of the square closing kernel (pixels); 0 = no morphology (default: the
     renders are clean and an opening would erase far objects)."""
-    pixel_sigma_px: float = 0.6
-    """Standard deviation of the contact pixel (pixels) propagated to the ground."""
-    border_sigma_px: float = 2.0
+    col_sigma_px: float = 0.6
+    """Column standard deviation of the contact pixel (pixels), propagated to the ground
+    (calibrated on the test renders: median |error|/sigma ~ 0.65 for the angle)."""
+    row_sigma_px: float = 0.35
+    """Row standard deviation of the contact pixel (pixels), propagated to the ground."""
+    border_sigma_px: float = 5.0
     """Column standard deviation (pixels) when the blob is cut by a side border."""
+    merged_sigma_factor: float = 2.0
+    """Column standard deviation multiplier for a "merged" blob."""
     min_sigma_distance_m: float = 0.03
     """Floor on the distance standard deviation (model error), metres."""
     min_sigma_angle_deg: float = 0.3
@@ -76,8 +81,8 @@ class ObjectRoutineConfig:
                 raise ValueError(f"{f}={getattr(self, f)}: must be in 0..255")
         if self.hue_min > self.hue_max:
             raise ValueError(f"hue_min={self.hue_min}: must be <= hue_max={self.hue_max}")
-        for f in ("radius_m", "height_m", "pixel_sigma_px", "border_sigma_px",
-                  "max_range_m", "merge_factor"):
+        for f in ("radius_m", "height_m", "col_sigma_px", "row_sigma_px", "border_sigma_px",
+                  "merged_sigma_factor", "max_range_m", "merge_factor"):
             if not getattr(self, f) > 0:
                 raise ValueError(f"{f}={getattr(self, f)}: must be > 0")
         for f in ("min_area_px", "close_px", "min_sigma_distance_m", "min_sigma_angle_deg"):
@@ -215,13 +220,14 @@ class ObjectRoutine:
         if depth is not None:
             centre = self._depth_centre(rows, cols, u, depth, intr, pos, rot, centre)
             flags.add("depth")
+        if cols.max() - cols.min() + 1 > c.merge_factor * self._expected_width_px(
+                centre, intr, pos, rot) + 1:
+            flags.add("merged")
+            sigma_u *= c.merged_sigma_factor
         jac = backproject_jacobian([u], [v], intr, pos, rot, plane_z)[0]
-        cov_xy = jac @ np.diag([sigma_u**2, c.pixel_sigma_px**2]) @ jac.T
+        cov_xy = jac @ np.diag([sigma_u**2, c.row_sigma_px**2]) @ jac.T
         polar, cov = polar_from_xy(centre[None], cov_xy[None])
         cov = cov[0] + np.diag([c.min_sigma_distance_m**2, np.deg2rad(c.min_sigma_angle_deg)**2])
-        expected_w = self._expected_width_px(centre, intr, pos, rot)
-        if cols.max() - cols.min() + 1 > c.merge_factor * expected_w + 1:
-            flags.add("merged")
         return Measurement(value=polar[0], covariance=cov, seen=True, ground_xy=centre,
                            flags=frozenset(flags),
                            extras={"pixel": (u, v), "bbox": (int(cols.min()), int(rows.min()),
@@ -238,7 +244,7 @@ class ObjectRoutine:
         c = self.config
         left, right = "border_left" in flags, "border_right" in flags
         if left == right:  # neither, or spanning the whole width
-            return u, c.pixel_sigma_px if not left else c.border_sigma_px
+            return u, c.col_sigma_px if not left else c.border_sigma_px
         xy, valid = backproject([u], [v], intr, pos, rot, plane_z)
         if not valid[0]:
             return u, c.border_sigma_px

@@ -44,3 +44,13 @@ def test_walkway_heading_error_and_bins_are_circular():
 def test_length_mismatch_is_an_error():
     with pytest.raises(ValueError, match="lengths"):
         evaluate_arrays("litter", np.zeros((2, 2)), [True], np.zeros((2, 2)))
+
+
+def test_covariance_consistency_z():
+    truth = np.array([[5.0, 0.0], [5.0, 0.0]])
+    ms = [Measurement(value=np.array([5.2, 0.01]), covariance=np.diag([0.1**2, 0.01**2]), seen=True),
+          Measurement(value=np.array([4.6, -0.03]), covariance=np.diag([0.1**2, 0.01**2]), seen=True)]
+    out = evaluate({"litter": ms}, {"litter": truth})["litter"]
+    assert out["distance_z_median"] == pytest.approx(3.0)  # median of 2 and 4
+    assert out["angle_z_median"] == pytest.approx(2.0)  # median of 1 and 3
+    assert "distance_z_median" not in evaluate_arrays("litter", truth, [True, True], truth)

@@ -74,7 +74,7 @@ def run(scenes: int, frames: int, seed: int, size: tuple[int, int], n_each: int)
             seg = scene.segmentation(pose)
             for k, xy in (("litter", lit), ("obstacle", obs)):
                 truth[k].append(nearest_visible(pose, xy, scene.visible_pixels(pose, k, seg)))
-            walk_seen = scene.visible_pixels(pose, "walkway", seg)[0] >= 20
+            walk_seen = scene.visible_pixels(pose, "walkway", seg)[0] >= 1
             truth["walkway"].append(np.array([pose.y_m, pose.heading_rad]) if walk_seen
                                     else np.full(2, np.nan))
             for k in est:
