@@ -151,15 +151,17 @@ def write_outputs(cfg: GridRunConfig, results: dict, out: Path) -> dict:
 
 
 def run(args) -> int:
-    out_arg = args.out
     cfg = dataclass_from_args(GridRunConfig, args)
+    out = wio.prepare_out_dir(args.out)
+    k = cfg.world.n_active
     for name in cfg.learners:
         rule = credit.make_rule(name)
-        if not credit.converges(getattr(rule, "beta", 0.0), cfg.world.n_active) \
-                and isinstance(rule, credit.ConstantBeta):
-            print(f"warning: {name}: (k - 1) * beta >= 1 for k = {cfg.world.n_active} active "
-                  "modules; it is run anyway and flagged in metrics.json", file=sys.stderr)
-    out = wio.prepare_out_dir(out_arg)
+        if isinstance(rule, credit.ConstantBeta) and not credit.converges(rule.beta, k):
+            print(f"warning: {name}: (k - 1) * beta >= 1 for k = {k} active modules; "
+                  "it is run anyway and flagged in metrics.json", file=sys.stderr)
+    if set(cfg.active_foods) == {3}:
+        print("note: with exactly 3 foods + 1 predator per episode the food/predator split of G "
+              "is not identifiable (see README)", file=sys.stderr)
     results = run_all(cfg)
     metrics = write_outputs(cfg, results, out)
     print(format_table(metrics))
