@@ -3,7 +3,7 @@
 Method. Grey (low saturation) and grass (green hue) masks; an edge point is the
 boundary between a grey pixel and a 4-neighbouring grass pixel (sub-pixel neutral:
 the shared pixel side). Edge points below the horizon and within max_edge_range_m
-are back-projected onto the ground plane z = 0 together with the direction towards
+(fallback_range_m if too few) are back-projected onto the ground plane z = 0 together with the direction towards
 the grey side. In the ground frame the two edges are parallel lines n.p = c_R and
 n.p = c_L (n = left normal of the walkway direction t): a grid search over the
 direction picks the one minimising the weighted within-edge spread, each point being
@@ -51,8 +51,13 @@ class WalkwayRoutineConfig:
     """Walkway width used as a soft prior, metres."""
     width_prior_sigma_m: float = 0.15
     """Standard deviation of the width prior, metres."""
-    max_edge_range_m: float = 15.0
-    """Edge points farther than this from the camera are ignored, metres."""
+    max_edge_range_m: float = 6.0
+    """Edge points farther than this from the camera are ignored, metres. Short keeps
+    the fit on the local walkway piece where it bends (12 deg turns: p90 heading error
+    5.9 deg at 6 m vs 7.0 deg at 15 m) at almost no cost on straight walkways."""
+    fallback_range_m: float = 15.0
+    """With fewer than min_edge_points within max_edge_range_m, points up to this range
+    are used instead (flag "far_edges"), metres."""
     min_edge_points: int = 6
     """Fewer edge points than this -> not seen."""
     max_edge_points: int = 240
@@ -77,6 +82,9 @@ class WalkwayRoutineConfig:
         if not 0 <= self.grass_hue_min <= self.grass_hue_max <= 180:
             raise ValueError(f"grass_hue_min={self.grass_hue_min}, grass_hue_max="
                              f"{self.grass_hue_max}: must satisfy 0 <= min <= max <= 180")
+        if self.fallback_range_m < self.max_edge_range_m:
+            raise ValueError(f"fallback_range_m={self.fallback_range_m}: must be >= "
+                             f"max_edge_range_m={self.max_edge_range_m}")
         for f in ("width_m", "width_prior_sigma_m", "max_edge_range_m", "pixel_sigma_px",
                   "angle_step_deg"):
             if not getattr(self, f) > 0:
@@ -141,7 +149,11 @@ class WalkwayRoutine:
             return Measurement.not_seen(n_edge_points=len(uv))
         p, ok = backproject(uv[:, 0], uv[:, 1], intrinsics, pos, rot)
         q, ok2 = backproject(uv[:, 0] + side[:, 0], uv[:, 1] + side[:, 1], intrinsics, pos, rot)
-        ok &= ok2 & (np.hypot(*(p - pos[:2]).T) < c.max_edge_range_m)
+        rng = np.where(ok & ok2, np.hypot(*(p - pos[:2]).T), np.inf)
+        ok = rng < c.max_edge_range_m
+        far = ok.sum() < c.min_edge_points
+        if far:
+            ok = rng < c.fallback_range_m
         if ok.sum() < c.min_edge_points:
             return Measurement.not_seen(n_edge_points=int(ok.sum()))
         idx = np.flatnonzero(ok)
@@ -161,7 +173,8 @@ class WalkwayRoutine:
         a = np.array([[0.0, -0.5, -0.5], [-1.0, 0.0, 0.0]])
         cov2 = a @ cov3 @ a.T + np.diag([c.min_sigma_offset_m**2,
                                          np.deg2rad(c.min_sigma_heading_deg)**2])
-        flags = frozenset({"one_edge"}) if min(n_l, n_r) < 3 else frozenset()
+        flags = frozenset({"one_edge"} if min(n_l, n_r) < 3 else ()) | frozenset(
+            {"far_edges"} if far else ())
         extras = {"n_edge_points": len(p), "n_left": n_l, "n_right": n_r,
                   "width_m": c_l - c_r, "theta_rad": theta, "c_left_m": c_l, "c_right_m": c_r,
                   "edge_lines_px": self._edge_lines_px(theta, c_l, c_r, intrinsics, pos, rot)}

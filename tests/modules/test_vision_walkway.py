@@ -54,6 +54,7 @@ def test_only_one_edge_visible(scene):
     pose = Pose(y_m=-3.0, heading_rad=np.deg2rad(-35.0))
     m = _measure(scene, pose)
     assert m.seen and min(m.extras["n_left"], m.extras["n_right"]) < 3 and "one_edge" in m.flags
+    assert "far_edges" in m.flags  # the near edge starts beyond max_edge_range_m
     assert abs(m.value[0] - (-3.0)) < 0.25 and abs(np.rad2deg(m.value[1]) + 35.0) < 2.0
 
 
