@@ -180,17 +180,21 @@ class ObjectRoutine:
         return out
 
     def _candidates(self, stats: np.ndarray, intr, pos, rot) -> np.ndarray:
-        """Boolean (K,) of blobs that may be the nearest: coarse range <= 1.15 x min + 0.6 m.
+        """Boolean (K,) of blobs that may be the nearest.
 
-        Coarse range: ground point under the bounding-box bottom centre; blobs cut by the
-        bottom border (base out of view) get range 0 and are always kept.
+        Coarse distance (from the avatar root, like the final value): ground point under
+        the bounding-box bottom centre. Kept: every blob cut by the bottom border (base
+        out of view, coarse distance unknown) and every other blob within 1.15 x the
+        smallest coarse distance of the uncut ones + 0.6 m.
         """
         u = stats[:, cv2.CC_STAT_LEFT] + 0.5 * stats[:, cv2.CC_STAT_WIDTH]
         v = (stats[:, cv2.CC_STAT_TOP] + stats[:, cv2.CC_STAT_HEIGHT]).astype(float)
         xy, ok = backproject(u, v, intr, pos, rot)
-        rng = np.where(ok, np.hypot(*(xy - pos[:2]).T), np.inf)
-        rng[v >= intr["height"]] = 0.0
-        return rng <= 1.15 * rng.min() + 0.6
+        dist = np.where(ok, np.hypot(xy[:, 0], xy[:, 1]), np.inf)
+        cut = v >= intr["height"]
+        if cut.all():
+            return cut
+        return cut | (dist <= 1.15 * dist[~cut].min() + 0.6)
 
     def _blob(self, rows, cols, intr, pos, rot, depth) -> Measurement | None:
         c = self.config

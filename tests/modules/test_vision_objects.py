@@ -170,3 +170,16 @@ def test_dim_and_bright_lighting(light_scale):
         m = ObjectRoutine(cfg).measure(rgb, intr, pos, rot)
         d, a = _truth(pose, xy)
         assert m.seen and abs(m.value[0] - d) < 0.05 * d and abs(np.rad2deg(m.value[1] - a)) < 1.5
+
+
+def test_bottom_cut_blob_does_not_hide_a_nearer_whole_object():
+    """Head turned left and down (fixating): an object behind-left is cut by the bottom
+    border, the nearest one is fully in view (a regression seen in the real scenes)."""
+    pose = Pose(cam_offset=(0.0, 0.0, 1.88), pitch_deg=47.2, yaw_deg=59.4)
+    near_xy, cut_xy = (0.69, 0.30), (-0.8, 0.6)
+    routine, rgb, _, intr, pos, rot = _measure([], [near_xy, cut_xy], pose=pose, kind="obstacle")
+    flags = [m.flags for m in routine.detect_all(rgb, intr, pos, rot)]
+    assert any("border_bottom" in f for f in flags) and any("border_bottom" not in f for f in flags)
+    m = routine.measure(rgb, intr, pos, rot)
+    d, a = _truth(pose, near_xy)
+    assert abs(m.value[0] - d) < 0.05 and abs(np.rad2deg(m.value[1] - a)) < 3.0
