@@ -25,8 +25,8 @@ from collections.abc import Mapping
 import cv2
 import numpy as np
 
-from modules.vision.camera import (backproject, backproject_jacobian, ground_range,
-                                   check_intrinsics, pixel_rays, polar_from_xy)
+from modules.vision.camera import (backproject, backproject_jacobian, check_intrinsics,
+                                   ground_range, pixel_rays, polar_from_xy)
 from modules.vision.measurement import Measurement
 
 
@@ -198,17 +198,39 @@ class ObjectRoutine:
 
     def _blob(self, rows, cols, intr, pos, rot, depth) -> Measurement | None:
         c = self.config
-        width, height = int(intr["width"]), int(intr["height"])
         flags = set()
         if cols.min() == 0:
             flags.add("border_left")
-        if cols.max() == width - 1:
+        if cols.max() == int(intr["width"]) - 1:
             flags.add("border_right")
-        top_rim = rows.max() == height - 1
-        if top_rim:
+        if rows.max() == int(intr["height"]) - 1:
             flags |= {"border_bottom", "top_rim"}
+        est = self._rim_centre(rows, cols, flags, intr, pos, rot)
+        if est is None:
+            return None
+        centre, cov_xy, (u, v) = est
+        if depth is not None:
+            centre = self._depth_centre(rows, cols, u, depth, intr, pos, rot, centre)
+            flags.add("depth")
+        if cols.max() - cols.min() + 1 > c.merge_factor * self._expected_width_px(
+                centre, intr, pos, rot) + 1:
+            flags.add("merged")
+            cov_xy = cov_xy * c.merged_sigma_factor**2
+        polar, cov = polar_from_xy(centre[None], cov_xy[None])
+        cov = cov[0] + np.diag([c.min_sigma_distance_m**2, np.deg2rad(c.min_sigma_angle_deg)**2])
+        bbox = (int(cols.min()), int(rows.min()), int(cols.max()) + 1, int(rows.max()) + 1)
+        return Measurement(value=polar[0], covariance=cov, seen=True, ground_xy=centre,
+                           flags=frozenset(flags), extras={"pixel": (u, v), "bbox": bbox})
+
+    def _rim_centre(self, rows, cols, flags, intr, pos, rot):
+        """Centre from the lowest point of the base (or the top rim if the base is cut).
+
+        Returns (centre (2,), cov_xy (2, 2), pixel (u, v)) or None.
+        """
+        c = self.config
+        if "top_rim" in flags:
             # the near object owns the bottom border; its top rim lies above those columns
-            near = np.isin(cols, np.unique(cols[rows == height - 1]))
+            near = np.isin(cols, np.unique(cols[rows == int(intr["height"]) - 1]))
             ref_row = rows[near].min()
             v, plane_z, sign = float(ref_row), c.height_m, -1.0
         else:
@@ -221,21 +243,9 @@ class ObjectRoutine:
         if not valid.all() or np.hypot(*xy3[0]) > c.max_range_m:
             return None
         centre = xy3[0] + sign * c.radius_m * _iso_row_normal(xy3, pos)
-        if depth is not None:
-            centre = self._depth_centre(rows, cols, u, depth, intr, pos, rot, centre)
-            flags.add("depth")
-        if cols.max() - cols.min() + 1 > c.merge_factor * self._expected_width_px(
-                centre, intr, pos, rot) + 1:
-            flags.add("merged")
-            sigma_u *= c.merged_sigma_factor
         jac = backproject_jacobian([u], [v], intr, pos, rot, plane_z)[0]
         cov_xy = jac @ np.diag([sigma_u**2, c.row_sigma_px**2]) @ jac.T
-        polar, cov = polar_from_xy(centre[None], cov_xy[None])
-        cov = cov[0] + np.diag([c.min_sigma_distance_m**2, np.deg2rad(c.min_sigma_angle_deg)**2])
-        return Measurement(value=polar[0], covariance=cov, seen=True, ground_xy=centre,
-                           flags=frozenset(flags),
-                           extras={"pixel": (u, v), "bbox": (int(cols.min()), int(rows.min()),
-                                                             int(cols.max()) + 1, int(rows.max()) + 1)})
+        return centre, cov_xy, (u, v)
 
     def _expected_width_px(self, centre_xy, intr, pos, rot) -> float:
         """Image width (pixels) of a cylinder of radius_m centred at ground point centre_xy."""
