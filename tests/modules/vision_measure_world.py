@@ -90,6 +90,7 @@ def run(preset: str, scenes: int, frames: int, seed: int, size) -> dict:
     est = {k: [] for k in ROUTINE_NAMES}
     truth = {k: [] for k in ROUTINE_NAMES}
     t_render = t_vision = 0.0
+    t_single = dict.fromkeys(ROUTINE_NAMES, 0.0)
     for i, child in enumerate(np.random.SeedSequence(seed).spawn(scenes)):
         rng = np.random.default_rng(child)
         env = make_env(preset, seed=int(rng.integers(2**31)))
@@ -108,6 +109,11 @@ def run(preset: str, scenes: int, frames: int, seed: int, size) -> dict:
             ms = vision.measure_all(rgb, cam.intrinsics(), *ground_pose(cam, task.avatar, physics))
             t2 = time.perf_counter()
             t_render, t_vision = t_render + t1 - t0, t_vision + t2 - t1
+            pose = ground_pose(cam, task.avatar, physics)
+            for k in ROUTINE_NAMES:  # one routine alone, as in a gaze step
+                t3 = time.perf_counter()
+                vision.measure(k, rgb, cam.intrinsics(), *pose)
+                t_single[k] += time.perf_counter() - t3
             tr = truths(task, physics, cam.render_segmentation(), walkway_ids)
             for k in ROUTINE_NAMES:
                 est[k].append(ms[k])
@@ -121,7 +127,9 @@ def run(preset: str, scenes: int, frames: int, seed: int, size) -> dict:
     n = scenes * frames
     return {"accuracy": evaluate(est, truth), "fov_within_10m": near,
             "cost": {"render_ms": 1e3 * t_render / n, "all_three_ms": 1e3 * t_vision / n,
-                     "all_three_to_render": t_vision / t_render}}
+                     "all_three_to_render": t_vision / t_render,
+                     **{f"{k}_ms": 1e3 * t / n for k, t in t_single.items()},
+                     **{f"{k}_to_render": t / t_render for k, t in t_single.items()}}}
 
 
 def main(argv=None) -> int:
