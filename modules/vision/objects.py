@@ -1,9 +1,12 @@
 """Litter / obstacle routine: nearest cylinder of one colour -> (distance_m, angle_rad).
 
-Pipeline (one RGB frame): HSV colour threshold (cv2.inRange) -> optional closing ->
-connected components -> per blob a ground-contact pixel -> back-projection through the
-pinhole onto a horizontal plane -> the cylinder centre -> polar coordinates in the
-avatar ground frame. The nearest blob wins.
+Pipeline (one RGB frame): HSV colour threshold (cv2.inRange) restricted to pixels whose
+ray meets the ground within max_range_m (no sky blobs) -> optional closing -> connected
+components -> a coarse distance per blob keeps only the candidates for the nearest ->
+per candidate a ground-contact pixel -> back-projection through the pinhole onto a
+horizontal plane -> the cylinder centre -> polar coordinates in the avatar ground frame
+and a covariance from the pixel noise (col/row/border sigmas) propagated through the
+back-projection Jacobian. The nearest blob wins.
 
 Contact pixel. With no anti-aliasing a pixel shows the object iff its centre ray hits
 it, so the object's lowest image point lies on the bottom edge of its lowest pixel
