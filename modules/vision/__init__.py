@@ -16,7 +16,7 @@ avatar (xy, heading h): cam_rot = Rz(-h) @ R_w, cam_position = Rz(-h) @ (p_w - [
 """
 from modules.vision.camera import (backproject, camera_rotation, ground_range,
                                    intrinsics_from_fovy, project)
-from modules.vision.draw import annotate, state_text
+from modules.vision.draw import annotate, contact_sheet, state_text
 from modules.vision.evaluate import evaluate, evaluate_arrays
 from modules.vision.measurement import Measurement
 from modules.vision.objects import LITTER, OBSTACLE, ObjectRoutine, ObjectRoutineConfig
@@ -25,5 +25,5 @@ from modules.vision.walkway import WalkwayRoutine, WalkwayRoutineConfig
 
 __all__ = ["LITTER", "OBSTACLE", "ROUTINE_NAMES", "Measurement", "ObjectRoutine",
            "ObjectRoutineConfig", "VisionConfig", "VisualRoutines", "WalkwayRoutine",
-           "WalkwayRoutineConfig", "annotate", "backproject", "camera_rotation", "evaluate",
+           "WalkwayRoutineConfig", "annotate", "contact_sheet", "backproject", "camera_rotation", "evaluate",
            "evaluate_arrays", "ground_range", "intrinsics_from_fovy", "project", "state_text"]

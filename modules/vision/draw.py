@@ -49,3 +49,20 @@ def annotate(rgb: np.ndarray, measurements: Mapping[str, Measurement], *,
         cv2.putText(img, state_text(name, m), (3, 11 + 11 * k), cv2.FONT_HERSHEY_SIMPLEX,
                     0.33, col, 1, cv2.LINE_AA)
     return img
+
+
+def contact_sheet(tiles: list[np.ndarray], *, cols: int = 4) -> np.ndarray:
+    """Tiles (each (h, w, 3) uint8, same shape) in a grid with cols columns, black padding."""
+    if not tiles:
+        raise ValueError("tiles=[]: need at least one image")
+    if cols < 1:
+        raise ValueError(f"cols={cols}: must be >= 1")
+    shape = tiles[0].shape
+    if any(t.shape != shape for t in tiles):
+        raise ValueError(f"tile shapes {sorted({t.shape for t in tiles})}: must all be equal")
+    rows = -(-len(tiles) // cols)
+    sheet = np.zeros((rows * shape[0], cols * shape[1], 3), np.uint8)
+    for k, t in enumerate(tiles):
+        r, c = divmod(k, cols)
+        sheet[r * shape[0]:(r + 1) * shape[0], c * shape[1]:(c + 1) * shape[1]] = t
+    return sheet

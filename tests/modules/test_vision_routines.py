@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from vision_scenes import Pose, SceneRenderer, scene_xml
 
-from modules.vision import VisualRoutines, annotate, state_text
+from modules.vision import VisualRoutines, annotate, contact_sheet, state_text
 
 
 @pytest.fixture(scope="module")
@@ -40,3 +40,12 @@ def test_annotate_draws_and_upscales(frame):
     assert (img != plain).any(axis=2).mean() > 0.005
     assert "s" in state_text("litter", ms["litter"]) and "not seen" in state_text(
         "litter", type(ms["litter"]).not_seen())
+
+
+def test_contact_sheet_grid():
+    tiles = [np.full((4, 6, 3), k, np.uint8) for k in range(5)]
+    sheet = contact_sheet(tiles, cols=2)
+    assert sheet.shape == (12, 12, 3)
+    assert sheet[0, 6, 0] == 1 and sheet[8, 0, 0] == 4 and sheet[8, 6, 0] == 0
+    with pytest.raises(ValueError, match="tile shapes"):
+        contact_sheet([tiles[0], np.zeros((2, 2, 3), np.uint8)])
