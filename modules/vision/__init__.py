@@ -25,5 +25,6 @@ from modules.vision.walkway import WalkwayRoutine, WalkwayRoutineConfig
 
 __all__ = ["LITTER", "OBSTACLE", "ROUTINE_NAMES", "Measurement", "ObjectRoutine",
            "ObjectRoutineConfig", "VisionConfig", "VisualRoutines", "WalkwayRoutine",
-           "WalkwayRoutineConfig", "annotate", "contact_sheet", "backproject", "camera_rotation", "evaluate",
-           "evaluate_arrays", "ground_range", "intrinsics_from_fovy", "project", "state_text"]
+           "WalkwayRoutineConfig", "annotate", "backproject", "camera_rotation",
+           "contact_sheet", "evaluate", "evaluate_arrays", "ground_range",
+           "intrinsics_from_fovy", "project", "state_text"]
