@@ -112,12 +112,10 @@ def respawn(need: np.ndarray, u: np.ndarray, agent: np.ndarray, obj: np.ndarray,
     """
     rows = np.flatnonzero(need >= 0)
     slot = need[rows]
-    n = rows.size
-    occupied = np.zeros((n, N_CELLS), bool)
-    occupied[np.arange(n), agent[rows]] = True
-    for j in range(obj.shape[1]):
-        occupied[np.arange(n), obj[rows, j]] |= active[rows, j]
-    free = ~occupied
+    here = agent[rows, None]
+    cells = np.concatenate([here, np.where(active[rows], obj[rows], here)], axis=1)
+    free = np.ones((rows.size, N_CELLS), bool)
+    free[np.arange(rows.size)[:, None], cells] = False
     rank = np.floor(u[rows, slot] * free.sum(axis=1)).astype(int)
     obj[rows, slot] = np.argmax(np.cumsum(free, axis=1) > rank[:, None], axis=1)
 
