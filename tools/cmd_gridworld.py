@@ -111,8 +111,6 @@ def _span(n: int) -> int:
 
 def _first_tenth(x, curve):
     x = np.asarray(x)
-    if curve != "reward_per_step":
-        x = x[1:]     # the point at episode 0 has no visits yet
     return float(x[: _span(len(x))].mean())
 
 
@@ -122,8 +120,7 @@ def _last_tenth(x, curve):
 
 
 def _all(x, curve):
-    x = np.asarray(x)
-    return float((x if curve == "reward_per_step" else x[1:]).mean())
+    return float(np.mean(x))
 
 
 def write_outputs(cfg: GridRunConfig, results: dict, out: Path) -> dict:
@@ -136,7 +133,7 @@ def write_outputs(cfg: GridRunConfig, results: dict, out: Path) -> dict:
     curves = {name: {c: np.asarray(v) for c, v in metrics["curves"][name].items()}
               for name in cfg.learners}
     figures.fig6(curves, episodes, evals, out / "fig6.png",
-                 title=f"grid world, {cfg.seeds} seeds, foods per episode {cfg.active_foods}, "
+                 title=f"grid world, {cfg.seeds} seeds, foods per episode {','.join(map(str, cfg.active_foods))}, "
                        f"reward noise s.d. {cfg.reward_noise:g}")
     with RerunSink(out / "run.rrd", application_id="walter_gridworld", blueprint=None) as sink:
         sink.log_config(metrics["config"])

@@ -94,8 +94,7 @@ class GridRunConfig:
 
     def eval_episodes(self) -> np.ndarray:
         """Episode counts (after how many episodes) at which the error curves are sampled."""
-        pts = np.unique(np.linspace(0, self.episodes, self.eval_points).round().astype(int))
-        return pts
+        return np.unique(np.linspace(0, self.episodes, self.eval_points + 1)[1:].round().astype(int))
 
 
 def run_seed(cfg: GridRunConfig, learner: str, seed_index: int) -> np.random.SeedSequence:
