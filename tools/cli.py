@@ -17,6 +17,7 @@ COMMANDS: dict[str, str] = {
     "gridworld": "tools.cmd_gridworld",
     "bench": "tools.cmd_bench",
     "scene": "tools.cmd_scene",
+    "eval-vision": "tools.cmd_eval_vision",
 }
 
 
