@@ -67,6 +67,10 @@ def format_table(report: dict) -> str:
                     f"{_fmt(b['bin_within_1']):>7}{_fmt(b[e1 + '_median']):>12}"
                     f"{_fmt(b[e1 + '_p90']):>8}{_fmt(b[e2 + '_median']):>12}{_fmt(b[e2 + '_p90']):>8}")
     rows.append("(objects: angle deg, distance m; walkway: offset m, heading deg)")
+    for k in OBJECTS:
+        sub = report[k]["fov_within_10m"]
+        rows.append(f"{k} fov<10m: picked another visible object in {_fmt(sub['picked_other_rate'])}"
+                    f" of detections (median distance gap {_fmt(sub['picked_other_gap_m_median'], '.2f')} m)")
     for name, t in report["targets"].items():
         rows.append(f"target {name:<40} {t['target']:>8}  measured {_fmt(t['measured'], '.4f'):>8}"
                     f"  n={t['n']:<5} {'PASS' if t['pass'] else 'FAIL'}")

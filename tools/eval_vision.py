@@ -107,7 +107,12 @@ def prop_geoms(env, kind: str) -> tuple[np.ndarray, np.ndarray]:
 
 
 def visible_truth(env, seg: np.ndarray, geoms: dict) -> dict[str, np.ndarray]:
-    """{routine: (2,) truth, NaN when nothing is visible} from a segmentation (H, W, 2)."""
+    """Ground truth of one frame from its segmentation render seg (H, W, 2).
+
+    Returns {routine: (2,) truth, NaN when nothing is visible} and, for the object
+    classes, "<kind>_visible": (M, 2) [distance_m, angle_rad] of every visible object,
+    nearest first (row 0 = the truth).
+    """
     from scenes import layout as layout_lib  # noqa: PLC0415
 
     task, physics = env.task, env.physics
@@ -119,15 +124,24 @@ def visible_truth(env, seg: np.ndarray, geoms: dict) -> dict[str, np.ndarray]:
     for kind, objs in (("litter", layout.litter_xy), ("obstacle", layout.obstacle_xy)):
         gids, owner = geoms[kind]
         vis = np.bincount(owner, weights=counts[gids], minlength=len(objs)) > 0
-        if not vis.any():
-            out[kind] = np.full(2, np.nan)
-            continue
         d, a = layout_lib.egocentric(xy, h, objs)
-        k = np.flatnonzero(vis)[np.argmin(d[vis])]
-        out[kind] = np.array([d[k], a[k]])
+        order = np.flatnonzero(vis)[np.argsort(d[vis])]
+        out[f"{kind}_visible"] = np.stack([d[order], a[order]], axis=1)
+        out[kind] = out[f"{kind}_visible"][0] if len(order) else np.full(2, np.nan)
     seen = counts[geoms["walkway"]].sum() > 0
     out["walkway"] = task.ground_truth(physics)["walkway"] if seen else np.full(2, np.nan)
     return out
+
+
+def picked_other(value: np.ndarray, visible: np.ndarray) -> float:
+    """Distance gap (m) to the visible object an estimate (2,) [d, a] is closest to on the
+    ground, when that is NOT the nearest one (visible row 0); NaN when it is."""
+    if len(visible) < 2:
+        return np.nan
+    def ground(p):
+        return np.stack([p[..., 0] * np.cos(p[..., 1]), p[..., 0] * np.sin(p[..., 1])], -1)
+    j = int(np.argmin(np.linalg.norm(ground(visible) - ground(value), axis=1)))
+    return float(visible[j, 0] - visible[0, 0]) if j else np.nan
 
 
 def choose_action(env, rng: np.random.Generator) -> int:
@@ -189,6 +203,7 @@ class _Recorder:
         self.seen = {k: np.zeros(n, bool) for k in ROUTINE_NAMES}
         self.truth = {k: np.full((n, 2), np.nan) for k in ROUTINE_NAMES}
         self.nearest = {k: np.full((n, 2), np.nan) for k in OBJECTS}
+        self.other_gap = {k: np.full(n, np.nan) for k in OBJECTS}
         self.gaze = np.empty(n, dtype=object)
         n_worst = cfg.sheet_frames // 4
         self.spaced = set(np.linspace(0, n - 1, cfg.sheet_frames - n_worst).round().astype(int))
@@ -206,6 +221,8 @@ class _Recorder:
             self.truth[k][i] = truth[k]
         for k in OBJECTS:
             self.nearest[k][i] = nearest[k]
+            if ms[k].seen:
+                self.other_gap[k][i] = picked_other(ms[k].value, truth[f"{k}_visible"])
         self.gaze[i] = gaze
         item = (rgb, ms, truth, tag)
         if i in self.spaced:
@@ -305,6 +322,12 @@ def _routine_block(rec: _Recorder, k: str) -> dict:
         sub = evaluate_arrays(kind, *(a[sel] for a in args), sigma=rec.sigma[k][sel])
         sub.pop("bands")
         out["fov_within_10m"] = sub
+        for block, rows in ((out, np.ones(len(sel), bool)), (sub, sel)):
+            det = rows & rec.seen[k] & np.isfinite(rec.truth[k][:, 0])
+            gap = rec.other_gap[k][det]
+            other = np.isfinite(gap)
+            block["picked_other_rate"] = float(other.mean()) if det.any() else None
+            block["picked_other_gap_m_median"] = float(np.median(gap[other])) if other.any() else None
         present = np.isfinite(rec.truth[k][:, 0])
         hidden = present & (rec.nearest[k][:, 0] < rec.truth[k][:, 0] - 1e-9)
         out["nearest_hidden_rate"] = float(hidden.sum() / present.sum()) if present.any() else None
@@ -319,7 +342,8 @@ def _routine_block(rec: _Recorder, k: str) -> dict:
 
 
 def targets_block(report: dict) -> dict:
-    """{"<routine>_<metric>": {target, subset, measured, n, pass}} for each issue target."""
+    """{"<routine>_<metric>": {target, subset, measured, margin, n, pass}} for each issue
+    target; margin > 0 = met with that much room, < 0 = missed by that much."""
     out = {}
     for k, metric, subset, op, thr in TARGETS:
         block = report[k] if subset == "all" else report[k][subset]
@@ -327,8 +351,9 @@ def targets_block(report: dict) -> dict:
         ok = value is not None and (value >= thr if op == ">=" else value <= thr)
         label = ("truth seen, distance < 10 m, |angle| < 50 deg" if subset == "fov_within_10m"
                  else "walkway visible")
+        margin = None if value is None else (value - thr if op == ">=" else thr - value)
         out[f"{k}_{metric}"] = {"target": f"{op} {thr:g}", "subset": label, "measured": value,
-                                "n": block["n"], "pass": bool(ok)}
+                                "margin": margin, "n": block["n"], "pass": bool(ok)}
     return out
 
 

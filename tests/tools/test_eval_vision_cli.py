@@ -54,10 +54,11 @@ def test_vision_json_has_every_key_and_sane_values(tiny_run):
         sub = rep[k]["fov_within_10m"]
         assert 0 < sub["n"] <= rep[k]["n"]
         assert 0.0 <= rep[k]["nearest_hidden_rate"] <= 1.0
+        assert 0.0 <= sub["picked_other_rate"] <= 0.2  # mostly the right object
     targets = rep["targets"]
     assert len(targets) == 6
     for name, t in targets.items():
-        assert set(t) == {"target", "subset", "measured", "n", "pass"}, name
+        assert set(t) == {"target", "subset", "measured", "margin", "n", "pass"}, name
         assert isinstance(t["pass"], bool) and np.isfinite(t["measured"])
     assert targets["litter_bin_within_1"]["measured"] == rep["litter"]["fov_within_10m"]["bin_within_1"]
     assert rep["all_targets_pass"] == all(t["pass"] for t in targets.values())

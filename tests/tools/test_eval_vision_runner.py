@@ -2,8 +2,8 @@
 import numpy as np
 import pytest
 
-from tools.eval_vision import (EvalVisionConfig, _frame_score, prop_geoms, summarise,
-                               targets_block, visible_truth, walk_scenes)
+from tools.eval_vision import (EvalVisionConfig, _frame_score, picked_other, prop_geoms,
+                               summarise, targets_block, visible_truth, walk_scenes)
 
 
 @pytest.fixture(scope="module")
@@ -89,6 +89,17 @@ def test_targets_pass_and_fail_at_the_thresholds():
     assert t["walkway_offset_error_m_median"]["pass"]
     assert not t["walkway_heading_error_deg_median"]["pass"]  # nothing measured = not met
     assert t["obstacle_bin_within_1"]["measured"] == 0.949
+    assert t["obstacle_bin_within_1"]["margin"] == pytest.approx(-0.001)
+    assert t["litter_angle_error_deg_median"]["margin"] == pytest.approx(0.0)
+    assert t["walkway_heading_error_deg_median"]["margin"] is None
+
+
+def test_picked_other_names_the_gap_to_the_object_the_estimate_matches():
+    visible = np.array([[3.0, 0.3], [3.2, -0.3], [8.0, 0.0]])  # nearest first
+    assert np.isnan(picked_other(np.array([3.05, 0.29]), visible))       # the right one
+    assert picked_other(np.array([3.1, -0.31]), visible) == pytest.approx(0.2)
+    assert picked_other(np.array([7.5, 0.01]), visible) == pytest.approx(5.0)
+    assert np.isnan(picked_other(np.array([9.0, 1.0]), visible[:1]))     # nothing else visible
 
 
 def test_frame_score_flags_misses_and_large_errors():
