@@ -131,9 +131,6 @@ def _scatter(ax, truth, est, seen, sel, unit: str, title: str, *, log: bool = Fa
     if ok.any():
         lo, hi = np.nanmin(np.r_[truth[ok], est[ok]]), np.nanmax(np.r_[truth[ok], est[ok]])
         ax.plot([lo, hi], [lo, hi], "k-", lw=0.6)
-    miss = present & ~seen
-    if miss.any():  # misses as ticks along the bottom
-        ax.plot(truth[miss], np.full(miss.sum(), ax.get_ylim()[0]), "r|", ms=8, label="missed")
     if log:
         from matplotlib import ticker  # noqa: PLC0415
 
@@ -143,6 +140,9 @@ def _scatter(ax, truth, est, seen, sel, unit: str, title: str, *, log: bool = Fa
             axis.set_major_locator(ticker.LogLocator(subs=(1.0, 2.0, 5.0)))
             axis.set_major_formatter(ticker.FormatStrFormatter("%g"))
             axis.set_minor_formatter(ticker.NullFormatter())
+    miss = present & ~seen
+    if miss.any():  # misses as ticks along the bottom
+        ax.plot(truth[miss], np.full(miss.sum(), ax.get_ylim()[0]), "r|", ms=8, label="missed")
     ax.set_xlabel(f"truth ({unit})")
     ax.set_ylabel(f"estimate ({unit})")
     ax.set_title(f"{title}  (n={int(present.sum())}, missed {int(miss.sum())})", fontsize=9)
