@@ -271,6 +271,8 @@ def walk_scenes(cfg: EvalVisionConfig, *, progress: bool = True) -> tuple[_Recor
         geoms = {k: prop_geoms(env, k) for k in OBJECTS}
         names = [env.physics.model.id2name(g, "geom") or "" for g in range(env.physics.model.ngeom)]
         geoms["walkway"] = np.array([g for g, n in enumerate(names) if n.startswith("walkway/")], int)
+        if not len(geoms["walkway"]):
+            raise ValueError(f"preset={cfg.preset!r}: the scene has no 'walkway/' geoms")
         for f in range(cfg.frames):
             env.step(choose_action(env, rng))
             gaze = choose_gaze(env, rng, cfg)
