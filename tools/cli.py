@@ -15,6 +15,7 @@ from tools.cliargs import OneLineParser
 # name -> module defining register(subparsers)
 COMMANDS: dict[str, str] = {
     "bench": "tools.cmd_bench",
+    "replay": "tools.cmd_replay",
 }
 
 

@@ -8,6 +8,7 @@ from __future__ import annotations
 import importlib
 
 BENCHES: dict[str, str] = {
+    "sink": "tools.bench_sink",
 }
 
 

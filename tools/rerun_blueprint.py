@@ -15,10 +15,11 @@ def _module_panel(module_names: tuple[str, ...]) -> rrb.Tabs:
     tabs = []
     for name in module_names:
         tabs.append(rrb.Vertical(
-            rrb.BarChartView(origin=f"modules/{name}/q_values", name=f"{name}: Q(s, ·)"),
-            rrb.TimeSeriesView(origin=f"modules/{name}", name=f"{name}: state", contents=[
-                f"modules/{name}/active", f"modules/{name}/r_hat",
-                f"modules/{name}/state_index", f"modules/{name}/belief/**"]),
+            rrb.BarChartView(origin=f"modules/{name}/q_bars", name=f"{name}: Q(s, ·)"),
+            rrb.Horizontal(
+                rrb.TimeSeriesView(origin=f"modules/{name}", name=f"{name}: state", contents=[
+                    f"+ $origin/**", "- $origin/q_bars", "- $origin/state_index"]),
+                rrb.Spatial2DView(origin=f"modules/{name}/belief", name=f"{name}: belief")),
             name=name))
     tabs.append(rrb.TextDocumentView(origin="config", name="config"))
     return rrb.Tabs(*tabs, name="modules")

@@ -29,17 +29,63 @@ from typing import Any, Mapping
 import numpy as np
 import rerun as rr
 
+from tools.rerun_agent import AgentLogging
+from tools.rerun_world import WorldLogging
+
 TIMELINES = ("step", "episode", "sim_time")
 """Timeline names used by every walter recording."""
 
 
-def _finalize(rec: rr.RecordingStream, tmp: Path, path: Path) -> None:
-    """Flush and disconnect ``rec`` (writes the footer), then rename ``tmp`` onto ``path``.
+class ScalarBuffer:
+    """Per-step scalars collected in memory and sent as columns (``rr.send_columns``).
+
+    One ``rr.log`` costs ~30 µs; a step logs ~20 scalars. Buffering them and sending
+    each entity's rows in one column batch makes a scalar cost ~1 µs.
+    """
+
+    def __init__(self, rec: rr.RecordingStream, max_rows: int = 4096) -> None:
+        self.rec = rec
+        self.max_rows = max_rows
+        self._rows: dict[str, list[tuple]] = {}
+        self._n = 0
+
+    def add(self, path: str, value: float | np.ndarray, time: Mapping[str, float | int]) -> None:
+        """Queue ``value`` (a number, or a (k,) array for k series) at ``time``."""
+        key = (time.get("step"), time.get("episode"), time.get("sim_time"))
+        self._rows.setdefault(path, []).append((key, value))
+        self._n += 1
+        if self._n >= self.max_rows:
+            self.flush()
+
+    def flush(self) -> None:
+        """Send every queued row (one ``send_columns`` per entity and timeline set)."""
+        rows, self._rows, self._n = self._rows, {}, 0
+        for path, entries in rows.items():
+            groups: dict[tuple, list] = {}
+            for key, value in entries:
+                groups.setdefault(tuple(k is None for k in key), []).append((key, value))
+            for missing, group in groups.items():
+                indexes = []
+                for j, name in enumerate(TIMELINES):
+                    if not missing[j]:
+                        indexes.append(_time_column(name, np.array([g[0][j] for g in group])))
+                values = np.array([g[1] for g in group], dtype=np.float64)
+                if indexes:
+                    self.rec.send_columns(path, indexes=indexes,
+                                          columns=rr.Scalars.columns(scalars=values))
+                else:  # no time set at all: log the last value statically
+                    self.rec.log(path, rr.Scalars(values[-1]), static=True)
+
+
+def _finalize(rec: rr.RecordingStream, buffer: ScalarBuffer, tmp: Path, path: Path) -> None:
+    """Send queued scalars, flush and disconnect ``rec`` (writes the footer), then rename
+    ``tmp`` onto ``path``.
 
     A module-level function (not a method) so ``weakref.finalize`` can call it at exit
     without keeping the sink alive.
     """
     try:
+        buffer.flush()
         rec.flush()
     finally:
         rec.disconnect()
@@ -71,8 +117,15 @@ def _to_jsonable(config: Any) -> Any:
     return config
 
 
-class RerunSink:
+class RerunSink(WorldLogging, AgentLogging):
     """Records one walter run into a ``.rrd`` file; use it as a context manager.
+
+    Time is set with :meth:`set_time` (or the ``step=``/``episode=`` arguments of some
+    methods); every ``log_*`` call records at the current time. ``step`` is the global
+    decision-step counter of the run (it does not restart with an episode). The scene,
+    avatar, gaze and image methods come from :class:`tools.rerun_world.WorldLogging`,
+    the module, action, reward and episode methods from
+    :class:`tools.rerun_agent.AgentLogging`.
 
     Args:
         path: the final ``.rrd`` path; its folder must exist.
@@ -112,7 +165,11 @@ class RerunSink:
             from tools.rerun_blueprint import default_blueprint
             blueprint = default_blueprint()
         self.rec.save(self._tmp, default_blueprint=blueprint)
-        self._finalizer = weakref.finalize(self, _finalize, self.rec, self._tmp, self.path)
+        self._scalars = ScalarBuffer(self.rec)
+        self._finalizer = weakref.finalize(self, _finalize, self.rec, self._scalars,
+                                           self._tmp, self.path)
+        self._init_world()
+        self._init_agent()
 
     # --- lifetime -------------------------------------------------------------------
     def __enter__(self) -> "RerunSink":
@@ -131,6 +188,7 @@ class RerunSink:
 
     def flush(self) -> None:
         """Push everything logged so far to the (temporary) file."""
+        self._scalars.flush()
         self.rec.flush()
 
     # --- time -----------------------------------------------------------------------
@@ -194,4 +252,4 @@ class RerunSink:
         merged = dict(values or {})
         merged.update(named_values)
         for path, value in merged.items():
-            self.rec.log(path, rr.Scalars(float(value)))
+            self._scalars.add(path, float(value), self._time)

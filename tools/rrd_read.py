@@ -116,10 +116,12 @@ class Recording:
         return times_arr, [rows[i] for i in order]
 
     def scalars(self, entity_path: str, timeline: str = "step") -> tuple[np.ndarray, np.ndarray]:
-        """``(times (n,), values (n,) float64)`` of a ``rr.Scalars`` entity (first scalar)."""
+        """``(times (n,), values)`` of a ``rr.Scalars`` entity: values (n,) float64, or
+        (n, k) when each row holds k series (e.g. the 5 Q-values)."""
         times, rows = self.values(entity_path, "Scalars:scalars", timeline)
         keep = [i for i, r in enumerate(rows) if r is not None and r.size]
-        return times[keep], np.array([rows[i].ravel()[0] for i in keep], dtype=np.float64)
+        values = np.array([rows[i].ravel() for i in keep], dtype=np.float64).reshape(len(keep), -1)
+        return times[keep], values[:, 0] if values.shape[1] == 1 else values
 
     def text(self, entity_path: str) -> str:
         """The text of a static ``rr.TextDocument`` (e.g. the config)."""
