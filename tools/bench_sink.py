@@ -18,7 +18,9 @@ import numpy as np
 
 def register(sub) -> None:
     parser = sub.add_parser("sink", help="Rerun sink overhead per step vs a rendered frame",
-                            description=__doc__.split("\n\n")[0])
+                            description="Per-step cost of the Rerun sink (a step's entities + "
+                                        "a JPEG every k-th step) as a ratio to one rendered "
+                                        "MuJoCo frame timed in the same run.")
     parser.add_argument("--steps", type=int, default=300, help="steps timed per case (default 300)")
     parser.add_argument("--image-every", type=int, nargs="+", default=[1, 5],
                         help="image cadences k to time (default: 1 5)")

@@ -21,7 +21,9 @@ from tools.rrd_read import read_rrd
 
 def register(sub) -> None:
     parser = sub.add_parser("replay", help="show a run's Rerun recording (native or web viewer)",
-                            description=__doc__.split("\n\n")[0])
+                            description="Show a recorded run: the native Rerun viewer where a "
+                                        "display exists, otherwise the web viewer on 127.0.0.1 "
+                                        "(its URL is printed).")
     parser.add_argument("run", metavar="RUN_DIR|FILE.rrd",
                         help="a run folder (its run.rrd is shown) or an .rrd file")
     parser.add_argument("--episode", type=int, default=None, metavar="N",

@@ -90,9 +90,9 @@ class AgentLogging:
             for axis, value in zip(axes, mean.reshape(-1)[:2]):
                 self._series(f"{base}/belief/{axis}", value)
             if belief_cov is not None:
-                contour = covariance_ellipse(mean, belief_cov)
-                self.rec.log(f"{base}/belief/ellipse", rr.LineStrips2D([contour.astype(np.float32)], radii=0.01))
-                self.rec.log(f"{base}/belief/mean", rr.Points2D([mean], radii=0.03))
+                contour = covariance_ellipse(mean, belief_cov).astype(np.float32)
+                self.rec.log(f"{base}/belief/ellipse", rr.LineStrips2D([contour], radii=0.01))
+                self.rec.log(f"{base}/belief/mean", rr.Points2D(mean[None, :2], radii=0.03))
         if state_index is not None:
             self._series(f"{base}/state_index", int(state_index))
         if q_values is not None:

@@ -91,16 +91,17 @@ def intrinsics(height: int, width: int, fovy_deg: float = 45.0) -> dict[str, flo
 
 
 def run_demo(sink: RerunSink, *, n_steps: int, steps_per_episode: int = 325,
-             seed: int = 0, render=None) -> None:
+             seed: int = 0, renderer_for=None) -> None:
     """Log ``n_steps`` synthetic steps into ``sink``.
 
-    ``render``: None for numpy images, or a callable ``(cam_pos, cam_R) -> rgb`` (e.g.
-    :class:`tools.bench_sink.TinyScene` ``.render``) for real MuJoCo frames.
+    ``renderer_for``: None for numpy images, or a callable ``DemoScene -> render`` where
+    ``render(cam_pos, cam_R) -> rgb`` (e.g. ``lambda s: TinyScene(s).render``) for real
+    MuJoCo frames of each episode's scene.
     """
     rng = np.random.default_rng(seed)
     sink.log_config({"demo": True, "n_steps": n_steps, "seed": seed,
                      "steps_per_episode": steps_per_episode, "image_every": sink.image_every})
-    root, heading, episode, scene, returns = np.zeros(2), 0.0, -1, None, []
+    root, heading, episode, scene, returns, render = np.zeros(2), 0.0, -1, None, [], None
     for step in range(n_steps):
         if step // steps_per_episode != episode:
             if episode >= 0:
@@ -108,6 +109,7 @@ def run_demo(sink: RerunSink, *, n_steps: int, steps_per_episode: int = 325,
             episode, root, heading, returns = step // steps_per_episode, np.zeros(2), 0.0, []
             sink.set_time(step=step, episode=episode, sim_time_s=step * STEP_S)
             scene = make_scene(rng)
+            render = None if renderer_for is None else renderer_for(scene)
             sink.log_scene(scene.centerline, scene.width_m, scene.litter_xy, scene.obstacle_xy)
             picked = np.zeros(len(scene.litter_xy), dtype=bool)
         sink.set_time(step=step, episode=episode, sim_time_s=step * STEP_S)

@@ -17,8 +17,8 @@ the recording stays readable.
 """
 from __future__ import annotations
 
-import contextlib
 import dataclasses
+import datetime
 import json
 import os
 import tempfile
@@ -40,10 +40,11 @@ class ScalarBuffer:
     """Per-step scalars collected in memory and sent as columns (``rr.send_columns``).
 
     One ``rr.log`` costs ~30 µs; a step logs ~20 scalars. Buffering them and sending
-    each entity's rows in one column batch makes a scalar cost ~1 µs.
+    each entity's rows in one column batch makes a scalar cost ~1 µs. ``max_rows``
+    (~50 steps) bounds how far scalars lag behind the rest of a live recording.
     """
 
-    def __init__(self, rec: rr.RecordingStream, max_rows: int = 4096) -> None:
+    def __init__(self, rec: rr.RecordingStream, max_rows: int = 1024) -> None:
         self.rec = rec
         self.max_rows = max_rows
         self._rows: dict[str, list[tuple]] = {}
@@ -135,11 +136,14 @@ class RerunSink(WorldLogging, AgentLogging):
         jpeg_quality: JPEG quality (1..100) of the egocentric images.
         blueprint: a ``rerun.blueprint.Blueprint`` saved into the recording as its default
             layout; ``"default"`` builds walter's default layout; None sends none.
+        flush_tick_s: the SDK batches rows into chunks for up to this long (or 8 MiB)
+            before writing; a hard kill (SIGKILL) loses at most that much.
     """
 
     def __init__(self, path: str | os.PathLike, *, application_id: str = "walter",
                  recording_id: str | None = None, image_every: int = 5,
-                 jpeg_quality: int = 75, blueprint: Any = "default") -> None:
+                 jpeg_quality: int = 75, blueprint: Any = "default",
+                 flush_tick_s: float = 10.0) -> None:
         path = Path(path)
         if path.suffix != ".rrd":
             raise ValueError(f"path={str(path)!r}: must end in .rrd")
@@ -147,6 +151,8 @@ class RerunSink(WorldLogging, AgentLogging):
             raise ValueError(f"path={str(path)!r}: folder {str(path.parent)!r} does not exist")
         if int(image_every) != image_every or image_every < 1:
             raise ValueError(f"image_every={image_every!r}: must be an integer >= 1")
+        if not flush_tick_s > 0:
+            raise ValueError(f"flush_tick_s={flush_tick_s!r}: must be > 0")
         if not 1 <= int(jpeg_quality) <= 100:
             raise ValueError(f"jpeg_quality={jpeg_quality!r}: must be in 1..100")
         self.path = path
@@ -157,7 +163,12 @@ class RerunSink(WorldLogging, AgentLogging):
         os.close(fd)
         os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; a run.rrd is a normal file
         self._tmp = Path(tmp)
-        self.rec = rr.RecordingStream(application_id, recording_id=recording_id)
+        # Few large chunks: each chunk carries ~2 KB of schema, and the default 200 ms
+        # flush tick of a slow (rendered) run would make one chunk per entity per tick.
+        batcher = rr.ChunkBatcherConfig(flush_tick=datetime.timedelta(seconds=flush_tick_s),
+                                        flush_num_bytes=8 * 2**20)
+        self.rec = rr.RecordingStream(application_id, recording_id=recording_id,
+                                      batcher_config=batcher)
         # Wall-clock timelines make recordings non-reproducible and larger; walter has its own.
         self.rec.set_log_time_enabled(False)
         self.rec.set_log_tick_enabled(False)

@@ -84,3 +84,22 @@ def test_curve_shape_mismatch_is_rejected(tmp_path):
     with RerunSink(tmp_path / "run.rrd", blueprint=None) as sink:
         with pytest.raises(ValueError, match="shape"):
             sink.log_curves("x", "episode", np.arange(3), {"y": np.zeros(4)})
+
+
+def test_unclosed_sink_is_finalized_at_interpreter_exit(tmp_path):
+    """A script that dies by an uncaught Ctrl-C without closing the sink still leaves run.rrd."""
+    import subprocess
+    import sys
+
+    path = tmp_path / "run.rrd"
+    script = (f"from tools.rerun_sink import RerunSink\n"
+              f"sink = RerunSink({str(path)!r})\n"
+              f"for t in range(5):\n"
+              f"    sink.log_scalars({{'reward/G': t}}, step=t)\n"
+              f"raise KeyboardInterrupt\n")
+    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                          cwd=str(__import__("pathlib").Path(__file__).parents[2]), timeout=120)
+    assert proc.returncode != 0 and "KeyboardInterrupt" in proc.stderr
+    t, g = read_rrd(path).scalars("reward/G")
+    np.testing.assert_array_equal(t, np.arange(5))
+    assert [p.name for p in tmp_path.iterdir()] == ["run.rrd"]
