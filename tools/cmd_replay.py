@@ -7,8 +7,10 @@ otherwise (or with ``--web``) serves the web viewer on 127.0.0.1 and prints its 
 """
 from __future__ import annotations
 
+import importlib.util
 import os
 import shutil
+import signal
 import subprocess
 import sys
 import tempfile
@@ -95,9 +97,41 @@ def web_url(port: int, web_port: int) -> str:
     return f"http://127.0.0.1:{web_port}/?url={quote(proxy, safe='')}"
 
 
+def rerun_executable() -> str:
+    """The rerun viewer binary shipped in rerun-sdk (not the ``rerun`` launcher script,
+    which runs it as a child that a ``terminate()`` of the launcher would orphan)."""
+    spec = importlib.util.find_spec("rerun_cli")
+    if spec is not None and spec.origin is not None:
+        exe = Path(spec.origin).with_name("rerun")
+        if exe.is_file() and os.access(exe, os.X_OK):
+            return str(exe)
+    return shutil.which("rerun") or str(Path(sys.executable).with_name("rerun"))
+
+
+def start_viewer(cmd: list[str], **popen_kwargs) -> subprocess.Popen:
+    """Start ``cmd`` in its own process group, so :func:`stop_viewer` ends all of it."""
+    return subprocess.Popen(cmd, start_new_session=True, **popen_kwargs)
+
+
+def stop_viewer(proc: subprocess.Popen, timeout_s: float = 10.0) -> None:
+    """End the viewer's process group: SIGTERM, then SIGKILL if it lingers."""
+    if proc.poll() is not None:
+        return
+    for sig in (signal.SIGTERM, signal.SIGKILL):
+        try:
+            os.killpg(proc.pid, sig)
+        except ProcessLookupError:
+            return
+        try:
+            proc.wait(timeout=timeout_s)
+            return
+        except subprocess.TimeoutExpired:
+            continue
+
+
 def viewer_command(files: list[Path], *, web: bool, port: int, web_port: int) -> list[str]:
     """The ``rerun`` CLI call showing ``files`` (native viewer, or web viewer + server)."""
-    exe = shutil.which("rerun") or str(Path(sys.executable).with_name("rerun"))
+    exe = rerun_executable()
     if not web:
         return [exe, *map(str, files)]
     return [exe, "--serve-web", "--bind", "127.0.0.1", "--port", str(port),
@@ -118,10 +152,10 @@ def run(args) -> int:
         if web:
             print(f"walter replay: serving {path} on {web_url(args.port, args.web_port)} "
                   "(Ctrl-C to stop)", flush=True)
-        proc = subprocess.Popen(cmd)
+        proc = start_viewer(cmd)
         try:
             return proc.wait()
         except KeyboardInterrupt:
-            proc.terminate()
-            proc.wait(timeout=10)
             return 0
+        finally:
+            stop_viewer(proc)

@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tools.cmd_replay import resolve_recording, viewer_command, web_url
+from tools.cmd_replay import resolve_recording, start_viewer, stop_viewer, viewer_command, web_url
 from tools.io import write_bytes
 
 
@@ -94,13 +94,14 @@ def screenshot(rrd: Path, out: Path, *, width: int = 1600, height: int = 900,
     if chromium is None:
         raise ValueError("chromium not found: apt-get install chromium")
     port, web_port, cdp_port = _free_port(), _free_port(), _free_port()
-    server = subprocess.Popen(viewer_command([rrd, *extra_files], web=True, port=port, web_port=web_port),
-                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    server = start_viewer(viewer_command([rrd, *extra_files], web=True, port=port,
+                                         web_port=web_port),
+                          stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     browser = None
     try:
         _wait_http(f"http://127.0.0.1:{web_port}/", 60)
         with tempfile.TemporaryDirectory(prefix="walter-chromium-") as profile:
-            browser = subprocess.Popen(
+            browser = start_viewer(
                 [chromium, "--headless=new", "--no-sandbox", f"--user-data-dir={profile}",
                  f"--remote-debugging-port={cdp_port}", f"--window-size={width},{height}",
                  "--enable-unsafe-swiftshader", "--use-angle=swiftshader",
@@ -110,13 +111,10 @@ def screenshot(rrd: Path, out: Path, *, width: int = 1600, height: int = 900,
             page = next(t for t in targets if t.get("type") == "page")
             png = asyncio.run(_capture(page["webSocketDebuggerUrl"], web_url(port, web_port),
                                        width, height, wait_s))
-            browser.terminate()
-            browser.wait(timeout=20)
     finally:
-        if browser is not None and browser.poll() is None:
-            browser.kill()
-        server.terminate()
-        server.wait(timeout=20)
+        if browser is not None:
+            stop_viewer(browser)
+        stop_viewer(server)
     write_bytes(out, png)
 
 

@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from tools import cli
-from tools.cmd_replay import resolve_recording, viewer_command, web_url, write_episode
+from tools.cmd_replay import (resolve_recording, start_viewer, stop_viewer, viewer_command,
+                              web_url, write_episode)
 from tools.rerun_demo import run_demo
 from tools.rerun_sink import RerunSink
 from tools.rrd_read import read_rrd
@@ -89,7 +90,7 @@ def _free_port() -> int:
 def test_web_viewer_serves_the_recording(run_dir):
     port, web_port = _free_port(), _free_port()
     cmd = viewer_command([run_dir / "run.rrd"], web=True, port=port, web_port=web_port)
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    proc = start_viewer(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
         deadline, page = time.monotonic() + 30, None
         while time.monotonic() < deadline and page is None:
@@ -99,8 +100,11 @@ def test_web_viewer_serves_the_recording(run_dir):
                 time.sleep(0.3)
         assert page is not None and b"<html" in page.lower()
     finally:
-        proc.terminate()
-        proc.wait(timeout=10)
+        stop_viewer(proc)
+    assert proc.poll() is not None
+    # nothing of the viewer is left listening
+    with pytest.raises(OSError):
+        urllib.request.urlopen(f"http://127.0.0.1:{web_port}/", timeout=2)
 
 
 @pytest.mark.render
