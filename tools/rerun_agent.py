@@ -36,7 +36,7 @@ EVALUATION_ONLY = "evaluation only: never shown to the learners"
 
 
 def covariance_ellipse(mean: np.ndarray, cov: np.ndarray, n_sigma: float = 2.0,
-                       n_points: int = 21) -> np.ndarray:
+                       n_points: int = 17) -> np.ndarray:
     """Closed contour ``(n_points, 2)`` of the ``n_sigma`` ellipse of a 2-D Gaussian."""
     mean = np.asarray(mean, dtype=np.float64)
     cov = np.asarray(cov, dtype=np.float64)
@@ -70,7 +70,7 @@ class AgentLogging:
             self._named_series.add(path)
         self._scalars.add(path, value, self._time)
 
-    def log_module(self, name: str, *, active: bool, belief_mean: np.ndarray | None = None,
+    def log_module(self, name: str, active: bool, belief_mean: np.ndarray | None = None,
                    belief_cov: np.ndarray | None = None, state_index: int | None = None,
                    q_values: np.ndarray | None = None, r_hat: float | None = None) -> None:
         """One module's state at the current time; inactive modules may pass only ``active``.

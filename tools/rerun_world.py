@@ -36,10 +36,10 @@ SKELETON_COLOR = (0.95, 0.80, 0.55, 1.0)
 TRAJECTORY_COLOR = (1.0, 0.55, 0.10, 1.0)
 TRAJECTORY_Z_M = 0.02
 """Height at which the root trajectory and heading arrow are drawn (just above the ground)."""
-TRAJECTORY_RECENT = 16
-TRAJECTORY_DECIMATE = 4
+TRAJECTORY_RECENT = 8
+TRAJECTORY_DECIMATE = 8
 """The trajectory strip keeps the last ``TRAJECTORY_RECENT`` roots and every
-``TRAJECTORY_DECIMATE``-th older one: a smooth path, logged every step at O(n / 4) cost."""
+``TRAJECTORY_DECIMATE``-th older one: a smooth path, logged every step at O(n / 8) cost."""
 
 
 def _xy(name: str, a: np.ndarray) -> np.ndarray:
@@ -121,9 +121,10 @@ class WorldLogging:
         self.rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
 
     def log_scene(self, walkway_centerline: np.ndarray, walkway_width_m: float,
-                  litter_xy: np.ndarray, obstacle_xy: np.ndarray, *,
+                  litter_xy: np.ndarray, obstacle_xy: np.ndarray,
                   object_radius_m: float = 0.20, object_height_m: float = 0.50,
-                  colors: Mapping[str, tuple] | None = None, grass_margin_m: float = 5.0) -> None:
+                  colors: Mapping[str, tuple] | None = None, *,
+                  grass_margin_m: float = 5.0) -> None:
         """Log the scene of an episode at the current time (call it at each regeneration).
 
         Args:

@@ -176,3 +176,20 @@ def test_bad_inputs_raise_value_error(tmp_path):
         with pytest.raises(ValueError, match="litter_xy"):
             sink.log_scene(np.zeros((3, 2)) + [[0, 0], [1, 0], [2, 0]], 2.0, np.zeros((3, 3)),
                            np.zeros((0, 2)))
+
+
+def test_positional_calls_in_the_documented_order(tmp_path):
+    """The call order the world and learning loop use (see the sink's docstrings)."""
+    line = np.stack([np.linspace(0, 5, 6), np.zeros(6)], axis=1)
+    with RerunSink(tmp_path / "run.rrd", blueprint=None) as sink:
+        sink.set_time(step=0, episode=0)
+        sink.log_scene(line, 2.0, np.array([[1.0, 0.5]]), np.array([[2.0, -0.5]]), 0.3, 0.6,
+                       {"litter": (1, 0, 0, 1)})
+        sink.log_module("walkway", True, np.array([0.2, -0.1]), np.eye(2) * 0.01, 3,
+                        np.arange(5.0), 0.1)
+    rec = read_rrd(tmp_path / "run.rrd")
+    _, radii = rec.values("world/scene/litter/0", "Cylinders3D:radii")
+    np.testing.assert_allclose(radii[0].ravel(), [0.3])
+    _, centers = rec.values("world/scene/obstacle/0", "Cylinders3D:centers")
+    np.testing.assert_allclose(np.asarray(centers[0]).ravel(), [2.0, -0.5, 0.3])
+    assert rec.scalars("modules/walkway/belief/offset_m")[1].tolist() == [0.2]
