@@ -57,6 +57,7 @@ class AgentLogging:
 
     def _init_agent(self) -> None:
         self._named_series: set[str] = set()
+        self._styled: set[str] = set()
         self.rec.log("reward/individual", rr.TextDocument(
             f"Per-module true rewards: {EVALUATION_ONLY}."), static=True)
 
@@ -90,9 +91,15 @@ class AgentLogging:
             for axis, value in zip(axes, mean.reshape(-1)[:2]):
                 self._series(f"{base}/belief/{axis}", value)
             if belief_cov is not None:
+                if base not in self._styled:  # constant style once, statically
+                    self.rec.log(f"{base}/belief/ellipse",
+                                 rr.LineStrips2D.from_fields(radii=0.01), static=True)
+                    self.rec.log(f"{base}/belief/mean",
+                                 rr.Points2D.from_fields(radii=0.03), static=True)
+                    self._styled.add(base)
                 contour = covariance_ellipse(mean, belief_cov).astype(np.float32)
-                self.rec.log(f"{base}/belief/ellipse", rr.LineStrips2D([contour], radii=0.01))
-                self.rec.log(f"{base}/belief/mean", rr.Points2D(mean[None, :2], radii=0.03))
+                self.rec.log(f"{base}/belief/ellipse", rr.LineStrips2D.from_fields(strips=[contour]))
+                self.rec.log(f"{base}/belief/mean", rr.Points2D.from_fields(positions=mean[None, :2]))
         if state_index is not None:
             self._series(f"{base}/state_index", int(state_index))
         if q_values is not None:

@@ -119,6 +119,17 @@ class WorldLogging:
         self._trajectory_episode: int | None = None
         self._pinhole: tuple | None = None
         self.rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+        # Style that never changes is logged once, statically: per-step rows then carry
+        # only the geometry (smaller files, fewer conversions per step).
+        for path, style in (
+                ("world/avatar/skeleton", rr.LineStrips3D.from_fields(
+                    radii=0.025, colors=SKELETON_COLOR)),
+                ("world/avatar/trajectory", rr.LineStrips3D.from_fields(
+                    radii=0.03, colors=TRAJECTORY_COLOR)),
+                ("world/avatar/heading", rr.Arrows3D.from_fields(
+                    radii=0.03, colors=TRAJECTORY_COLOR)),
+                ("world/gaze", rr.LineStrips3D.from_fields(radii=0.015))):
+            self.rec.log(path, style, static=True)
 
     def log_scene(self, walkway_centerline: np.ndarray, walkway_width_m: float,
                   litter_xy: np.ndarray, obstacle_xy: np.ndarray,
@@ -171,27 +182,26 @@ class WorldLogging:
         """
         segs = skeleton_segments(body_xyz, parent).astype(np.float32)
         self.rec.log("world/avatar/skeleton",
-                     rr.LineStrips3D(segs, radii=0.025, colors=SKELETON_COLOR))
+                     rr.LineStrips3D.from_fields(strips=segs))
         root = _vec("root_xy", root_xy, (2,))
         episode = self._time.get("episode") if episode is None else episode
         if episode != self._trajectory_episode:
             self._trajectory, self._trajectory_episode = [], episode
         self._trajectory.append(np.array([root[0], root[1], TRAJECTORY_Z_M], dtype=np.float32))
         if len(self._trajectory) >= 2:
-            self.rec.log("world/avatar/trajectory", rr.LineStrips3D(
-                [decimated_path(self._trajectory)], radii=0.03, colors=TRAJECTORY_COLOR))
+            self.rec.log("world/avatar/trajectory", rr.LineStrips3D.from_fields(
+                strips=[decimated_path(self._trajectory)]))
         direction = np.array([np.cos(heading_rad), np.sin(heading_rad), 0.0])
-        self.rec.log("world/avatar/heading", rr.Arrows3D(
-            origins=[[root[0], root[1], TRAJECTORY_Z_M]], vectors=[direction],
-            radii=0.03, colors=TRAJECTORY_COLOR))
+        self.rec.log("world/avatar/heading", rr.Arrows3D.from_fields(
+            origins=[[root[0], root[1], TRAJECTORY_Z_M]], vectors=[direction]))
 
     def log_gaze(self, head_xyz: np.ndarray, target_xyz: np.ndarray, module: str) -> None:
         """The gaze ray from ``head_xyz`` (3,) to the fixated point ``target_xyz`` (3,)."""
         head = _vec("head_xyz", head_xyz, (3,))
         target = _vec("target_xyz", target_xyz, (3,))
         color = GAZE_COLORS.get(module, (1.0, 1.0, 1.0, 1.0))
-        self.rec.log("world/gaze", rr.LineStrips3D([np.stack([head, target])], radii=0.015,
-                                                   colors=color, labels=module))
+        self.rec.log("world/gaze", rr.LineStrips3D.from_fields(
+            strips=[np.stack([head, target])], colors=color, labels=module))
 
     def wants_image(self, step: int) -> bool:
         """True if ``log_ego_image`` at ``step`` will record the image (every k-th step)."""
