@@ -138,6 +138,19 @@ def viewer_command(files: list[Path], *, web: bool, port: int, web_port: int) ->
             "--web-viewer-port", str(web_port), *map(str, files)]
 
 
+def _interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
+def _stop_on_signals() -> dict:
+    """Make SIGINT and SIGTERM end the wait (even where a shell ignored SIGINT), so the
+    viewer's process group is always stopped; returns the previous handlers."""
+    previous = {}
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        previous[sig] = signal.signal(sig, _interrupt)
+    return previous
+
+
 def run(args) -> int:
     for name in ("port", "web_port"):
         if not 1 <= getattr(args, name) <= 65535:
@@ -153,9 +166,12 @@ def run(args) -> int:
             print(f"walter replay: serving {path} on {web_url(args.port, args.web_port)} "
                   "(Ctrl-C to stop)", flush=True)
         proc = start_viewer(cmd)
+        previous = _stop_on_signals()
         try:
             return proc.wait()
         except KeyboardInterrupt:
             return 0
         finally:
             stop_viewer(proc)
+            for sig, handler in previous.items():
+                signal.signal(sig, handler)
