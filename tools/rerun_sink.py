@@ -118,6 +118,25 @@ def _to_jsonable(config: Any) -> Any:
     return config
 
 
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class RecordingConfig:
+    """What a run's ``run.rrd`` keeps (pass to :meth:`RerunSink.from_config`)."""
+
+    image_every: int = 5
+    """Keep the egocentric JPEG only every k-th decision step (1 = every step); a 96x128
+    frame is ~2.5 KB, the rest of a step ~2.6 KB."""
+    jpeg_quality: int = 75
+    """JPEG quality of the recorded egocentric images, 1..100."""
+
+    def __post_init__(self) -> None:
+        if isinstance(self.image_every, bool) or int(self.image_every) != self.image_every \
+                or self.image_every < 1:
+            raise ValueError(f"image_every={self.image_every!r}: must be an integer >= 1")
+        if isinstance(self.jpeg_quality, bool) or int(self.jpeg_quality) != self.jpeg_quality \
+                or not 1 <= self.jpeg_quality <= 100:
+            raise ValueError(f"jpeg_quality={self.jpeg_quality!r}: must be an integer in 1..100")
+
+
 class RerunSink(WorldLogging, AgentLogging):
     """Records one walter run into a ``.rrd`` file; use it as a context manager.
 
@@ -149,15 +168,12 @@ class RerunSink(WorldLogging, AgentLogging):
             raise ValueError(f"path={str(path)!r}: must end in .rrd")
         if not path.parent.is_dir():
             raise ValueError(f"path={str(path)!r}: folder {str(path.parent)!r} does not exist")
-        if int(image_every) != image_every or image_every < 1:
-            raise ValueError(f"image_every={image_every!r}: must be an integer >= 1")
+        config = RecordingConfig(image_every=image_every, jpeg_quality=jpeg_quality)
         if not flush_tick_s > 0:
             raise ValueError(f"flush_tick_s={flush_tick_s!r}: must be > 0")
-        if not 1 <= int(jpeg_quality) <= 100:
-            raise ValueError(f"jpeg_quality={jpeg_quality!r}: must be in 1..100")
         self.path = path
-        self.image_every = int(image_every)
-        self.jpeg_quality = int(jpeg_quality)
+        self.image_every = config.image_every
+        self.jpeg_quality = config.jpeg_quality
         self._time: dict[str, float | int] = {}
         fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
         os.close(fd)
@@ -181,6 +197,13 @@ class RerunSink(WorldLogging, AgentLogging):
                                            self._tmp, self.path)
         self._init_world()
         self._init_agent()
+
+    @classmethod
+    def from_config(cls, path: str | os.PathLike, config: RecordingConfig,
+                    **kwargs: Any) -> "RerunSink":
+        """A sink with ``config``'s image cadence and quality; ``kwargs`` as ``__init__``."""
+        return cls(path, image_every=config.image_every, jpeg_quality=config.jpeg_quality,
+                   **kwargs)
 
     # --- lifetime -------------------------------------------------------------------
     def __enter__(self) -> "RerunSink":

@@ -4,7 +4,8 @@ import json
 import numpy as np
 import pytest
 
-from tools.rerun_sink import RerunSink
+from tools.cliargs import add_dataclass_args, dataclass_from_args
+from tools.rerun_sink import RecordingConfig, RerunSink
 from tools.rrd_read import read_rrd
 
 
@@ -103,3 +104,19 @@ def test_unclosed_sink_is_finalized_at_interpreter_exit(tmp_path):
     t, g = read_rrd(path).scalars("reward/G")
     np.testing.assert_array_equal(t, np.arange(5))
     assert [p.name for p in tmp_path.iterdir()] == ["run.rrd"]
+
+
+def test_recording_config_from_cli_options(tmp_path):
+    import argparse
+
+    parser = argparse.ArgumentParser()
+    add_dataclass_args(parser, RecordingConfig)
+    assert "k-th decision step" in parser.format_help()
+    config = dataclass_from_args(RecordingConfig, parser.parse_args(["--image-every", "3"]))
+    assert config == RecordingConfig(image_every=3)
+    with RerunSink.from_config(tmp_path / "run.rrd", config, blueprint=None) as sink:
+        assert sink.image_every == 3 and sink.jpeg_quality == 75
+    with pytest.raises(ValueError, match="image_every=0"):
+        RecordingConfig(image_every=0)
+    with pytest.raises(ValueError, match="jpeg_quality=101"):
+        RecordingConfig(jpeg_quality=101)
