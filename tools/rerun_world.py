@@ -188,9 +188,10 @@ class WorldLogging:
         if episode != self._trajectory_episode:
             self._trajectory, self._trajectory_episode = [], episode
         self._trajectory.append(np.array([root[0], root[1], TRAJECTORY_Z_M], dtype=np.float32))
-        if len(self._trajectory) >= 2:
-            self.rec.log("world/avatar/trajectory", rr.LineStrips3D.from_fields(
-                strips=[decimated_path(self._trajectory)]))
+        # a new episode's first root: an empty strip hides the previous episode's path
+        strips = [decimated_path(self._trajectory)] if len(self._trajectory) >= 2 else \
+            np.zeros((0, 2, 3), np.float32)
+        self.rec.log("world/avatar/trajectory", rr.LineStrips3D.from_fields(strips=strips))
         direction = np.array([np.cos(heading_rad), np.sin(heading_rad), 0.0])
         self.rec.log("world/avatar/heading", rr.Arrows3D.from_fields(
             origins=[[root[0], root[1], TRAJECTORY_Z_M]], vectors=[direction]))

@@ -35,6 +35,9 @@ def test_entity_paths_and_counts_per_timeline(demo):
         assert {k: demo.row_counts(path)[k] for k in ("step", "episode", "sim_time")} == \
             {"step": 40, "episode": 40, "sim_time": 40}, path
     assert demo.row_counts("world/scene/walkway")["step"] == 2  # one scene per episode
+    t, traj = demo.values("world/avatar/trajectory", "LineStrips3D:strips")
+    sizes = {int(ti): np.asarray(tr).reshape(-1, 3).shape[0] for ti, tr in zip(t, traj)}
+    assert sizes[19] > 2 and sizes[20] == 0 and sizes[21] == 2, "path restarts per episode"
     t, ret = demo.scalars("episode/return_G", "episode")
     np.testing.assert_array_equal(t, [0, 1])
     assert demo.blueprints, "default blueprint saved into the recording"
@@ -104,7 +107,8 @@ def test_avatar_skeleton_segments_end_at_bodies(tmp_path):
     np.testing.assert_allclose(segs[:, 1], body[child], atol=1e-5)
     np.testing.assert_allclose(segs[:, 0], body[PARENT[child]], atol=1e-5)
     t, traj = rec.values("world/avatar/trajectory", "LineStrips3D:strips")
-    np.testing.assert_array_equal(t, [1, 2])  # a strip needs two roots
+    np.testing.assert_array_equal(t, [0, 1, 2])
+    assert traj[0].size == 0, "one root is no path yet (hides a previous episode's path)"
     assert np.asarray(traj[-1]).reshape(-1, 3).shape == (3, 3)
 
 
