@@ -18,6 +18,7 @@ COMMANDS: dict[str, str] = {
     "bench": "tools.cmd_bench",
     "scene": "tools.cmd_scene",
     "eval-vision": "tools.cmd_eval_vision",
+    "replay": "tools.cmd_replay",
 }
 
 

@@ -11,6 +11,7 @@ BENCHES: dict[str, str] = {
     "gridworld": "tools.bench_gridworld",
     "step": "tools.bench_step",
     "vision": "tools.bench_vision",
+    "sink": "tools.bench_sink",
 }
 
 

@@ -17,8 +17,8 @@ the recording stays readable.
 """
 from __future__ import annotations
 
-import contextlib
 import dataclasses
+import datetime
 import json
 import os
 import tempfile
@@ -29,17 +29,64 @@ from typing import Any, Mapping
 import numpy as np
 import rerun as rr
 
+from tools.rerun_agent import AgentLogging
+from tools.rerun_world import WorldLogging
+
 TIMELINES = ("step", "episode", "sim_time")
 """Timeline names used by every walter recording."""
 
 
-def _finalize(rec: rr.RecordingStream, tmp: Path, path: Path) -> None:
-    """Flush and disconnect ``rec`` (writes the footer), then rename ``tmp`` onto ``path``.
+class ScalarBuffer:
+    """Per-step scalars collected in memory and sent as columns (``rr.send_columns``).
+
+    One ``rr.log`` costs ~30 µs; a step logs ~20 scalars. Buffering them and sending
+    each entity's rows in one column batch makes a scalar cost ~1 µs. ``max_rows``
+    (~50 steps) bounds how far scalars lag behind the rest of a live recording.
+    """
+
+    def __init__(self, rec: rr.RecordingStream, max_rows: int = 1024) -> None:
+        self.rec = rec
+        self.max_rows = max_rows
+        self._rows: dict[str, list[tuple]] = {}
+        self._n = 0
+
+    def add(self, path: str, value: float | np.ndarray, time: Mapping[str, float | int]) -> None:
+        """Queue ``value`` (a number, or a (k,) array for k series) at ``time``."""
+        key = (time.get("step"), time.get("episode"), time.get("sim_time"))
+        self._rows.setdefault(path, []).append((key, value))
+        self._n += 1
+        if self._n >= self.max_rows:
+            self.flush()
+
+    def flush(self) -> None:
+        """Send every queued row (one ``send_columns`` per entity and timeline set)."""
+        rows, self._rows, self._n = self._rows, {}, 0
+        for path, entries in rows.items():
+            groups: dict[tuple, list] = {}
+            for key, value in entries:
+                groups.setdefault(tuple(k is None for k in key), []).append((key, value))
+            for missing, group in groups.items():
+                indexes = []
+                for j, name in enumerate(TIMELINES):
+                    if not missing[j]:
+                        indexes.append(_time_column(name, np.array([g[0][j] for g in group])))
+                values = np.array([g[1] for g in group], dtype=np.float64)
+                if indexes:
+                    self.rec.send_columns(path, indexes=indexes,
+                                          columns=rr.Scalars.columns(scalars=values))
+                else:  # no time set at all: log the last value statically
+                    self.rec.log(path, rr.Scalars(values[-1]), static=True)
+
+
+def _finalize(rec: rr.RecordingStream, buffer: ScalarBuffer, tmp: Path, path: Path) -> None:
+    """Send queued scalars, flush and disconnect ``rec`` (writes the footer), then rename
+    ``tmp`` onto ``path``.
 
     A module-level function (not a method) so ``weakref.finalize`` can call it at exit
     without keeping the sink alive.
     """
     try:
+        buffer.flush()
         rec.flush()
     finally:
         rec.disconnect()
@@ -71,8 +118,34 @@ def _to_jsonable(config: Any) -> Any:
     return config
 
 
-class RerunSink:
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class RecordingConfig:
+    """What a run's ``run.rrd`` keeps (pass to :meth:`RerunSink.from_config`)."""
+
+    image_every: int = 5
+    """Keep the egocentric JPEG only every k-th decision step (1 = every step); a 96x128
+    frame is ~2.5 KB, the rest of a step ~2.6 KB."""
+    jpeg_quality: int = 75
+    """JPEG quality of the recorded egocentric images, 1..100."""
+
+    def __post_init__(self) -> None:
+        if isinstance(self.image_every, bool) or int(self.image_every) != self.image_every \
+                or self.image_every < 1:
+            raise ValueError(f"image_every={self.image_every!r}: must be an integer >= 1")
+        if isinstance(self.jpeg_quality, bool) or int(self.jpeg_quality) != self.jpeg_quality \
+                or not 1 <= self.jpeg_quality <= 100:
+            raise ValueError(f"jpeg_quality={self.jpeg_quality!r}: must be an integer in 1..100")
+
+
+class RerunSink(WorldLogging, AgentLogging):
     """Records one walter run into a ``.rrd`` file; use it as a context manager.
+
+    Time is set with :meth:`set_time` (or the ``step=``/``episode=`` arguments of some
+    methods); every ``log_*`` call records at the current time. ``step`` is the global
+    decision-step counter of the run (it does not restart with an episode). The scene,
+    avatar, gaze and image methods come from :class:`tools.rerun_world.WorldLogging`,
+    the module, action, reward and episode methods from
+    :class:`tools.rerun_agent.AgentLogging`.
 
     Args:
         path: the final ``.rrd`` path; its folder must exist.
@@ -82,29 +155,36 @@ class RerunSink:
         jpeg_quality: JPEG quality (1..100) of the egocentric images.
         blueprint: a ``rerun.blueprint.Blueprint`` saved into the recording as its default
             layout; ``"default"`` builds walter's default layout; None sends none.
+        flush_tick_s: the SDK batches rows into chunks for up to this long (or 8 MiB)
+            before writing; a hard kill (SIGKILL) loses at most that much.
     """
 
     def __init__(self, path: str | os.PathLike, *, application_id: str = "walter",
                  recording_id: str | None = None, image_every: int = 5,
-                 jpeg_quality: int = 75, blueprint: Any = "default") -> None:
+                 jpeg_quality: int = 75, blueprint: Any = "default",
+                 flush_tick_s: float = 10.0) -> None:
         path = Path(path)
         if path.suffix != ".rrd":
             raise ValueError(f"path={str(path)!r}: must end in .rrd")
         if not path.parent.is_dir():
             raise ValueError(f"path={str(path)!r}: folder {str(path.parent)!r} does not exist")
-        if int(image_every) != image_every or image_every < 1:
-            raise ValueError(f"image_every={image_every!r}: must be an integer >= 1")
-        if not 1 <= int(jpeg_quality) <= 100:
-            raise ValueError(f"jpeg_quality={jpeg_quality!r}: must be in 1..100")
+        config = RecordingConfig(image_every=image_every, jpeg_quality=jpeg_quality)
+        if not flush_tick_s > 0:
+            raise ValueError(f"flush_tick_s={flush_tick_s!r}: must be > 0")
         self.path = path
-        self.image_every = int(image_every)
-        self.jpeg_quality = int(jpeg_quality)
+        self.image_every = config.image_every
+        self.jpeg_quality = config.jpeg_quality
         self._time: dict[str, float | int] = {}
         fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
         os.close(fd)
         os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; a run.rrd is a normal file
         self._tmp = Path(tmp)
-        self.rec = rr.RecordingStream(application_id, recording_id=recording_id)
+        # Few large chunks: each chunk carries ~2 KB of schema, and the default 200 ms
+        # flush tick of a slow (rendered) run would make one chunk per entity per tick.
+        batcher = rr.ChunkBatcherConfig(flush_tick=datetime.timedelta(seconds=flush_tick_s),
+                                        flush_num_bytes=8 * 2**20)
+        self.rec = rr.RecordingStream(application_id, recording_id=recording_id,
+                                      batcher_config=batcher)
         # Wall-clock timelines make recordings non-reproducible and larger; walter has its own.
         self.rec.set_log_time_enabled(False)
         self.rec.set_log_tick_enabled(False)
@@ -112,7 +192,18 @@ class RerunSink:
             from tools.rerun_blueprint import default_blueprint
             blueprint = default_blueprint()
         self.rec.save(self._tmp, default_blueprint=blueprint)
-        self._finalizer = weakref.finalize(self, _finalize, self.rec, self._tmp, self.path)
+        self._scalars = ScalarBuffer(self.rec)
+        self._finalizer = weakref.finalize(self, _finalize, self.rec, self._scalars,
+                                           self._tmp, self.path)
+        self._init_world()
+        self._init_agent()
+
+    @classmethod
+    def from_config(cls, path: str | os.PathLike, config: RecordingConfig,
+                    **kwargs: Any) -> "RerunSink":
+        """A sink with ``config``'s image cadence and quality; ``kwargs`` as ``__init__``."""
+        return cls(path, image_every=config.image_every, jpeg_quality=config.jpeg_quality,
+                   **kwargs)
 
     # --- lifetime -------------------------------------------------------------------
     def __enter__(self) -> "RerunSink":
@@ -131,6 +222,7 @@ class RerunSink:
 
     def flush(self) -> None:
         """Push everything logged so far to the (temporary) file."""
+        self._scalars.flush()
         self.rec.flush()
 
     # --- time -----------------------------------------------------------------------
@@ -194,4 +286,4 @@ class RerunSink:
         merged = dict(values or {})
         merged.update(named_values)
         for path, value in merged.items():
-            self.rec.log(path, rr.Scalars(float(value)))
+            self._scalars.add(path, float(value), self._time)

@@ -4,7 +4,8 @@ import json
 import numpy as np
 import pytest
 
-from tools.rerun_sink import RerunSink
+from tools.cliargs import add_dataclass_args, dataclass_from_args
+from tools.rerun_sink import RecordingConfig, RerunSink
 from tools.rrd_read import read_rrd
 
 
@@ -84,3 +85,38 @@ def test_curve_shape_mismatch_is_rejected(tmp_path):
     with RerunSink(tmp_path / "run.rrd", blueprint=None) as sink:
         with pytest.raises(ValueError, match="shape"):
             sink.log_curves("x", "episode", np.arange(3), {"y": np.zeros(4)})
+
+
+def test_unclosed_sink_is_finalized_at_interpreter_exit(tmp_path):
+    """A script that dies by an uncaught Ctrl-C without closing the sink still leaves run.rrd."""
+    import subprocess
+    import sys
+
+    path = tmp_path / "run.rrd"
+    script = (f"from tools.rerun_sink import RerunSink\n"
+              f"sink = RerunSink({str(path)!r})\n"
+              f"for t in range(5):\n"
+              f"    sink.log_scalars({{'reward/G': t}}, step=t)\n"
+              f"raise KeyboardInterrupt\n")
+    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                          cwd=str(__import__("pathlib").Path(__file__).parents[2]), timeout=120)
+    assert proc.returncode != 0 and "KeyboardInterrupt" in proc.stderr
+    t, g = read_rrd(path).scalars("reward/G")
+    np.testing.assert_array_equal(t, np.arange(5))
+    assert [p.name for p in tmp_path.iterdir()] == ["run.rrd"]
+
+
+def test_recording_config_from_cli_options(tmp_path):
+    import argparse
+
+    parser = argparse.ArgumentParser()
+    add_dataclass_args(parser, RecordingConfig)
+    assert "k-th decision step" in parser.format_help()
+    config = dataclass_from_args(RecordingConfig, parser.parse_args(["--image-every", "3"]))
+    assert config == RecordingConfig(image_every=3)
+    with RerunSink.from_config(tmp_path / "run.rrd", config, blueprint=None) as sink:
+        assert sink.image_every == 3 and sink.jpeg_quality == 75
+    with pytest.raises(ValueError, match="image_every=0"):
+        RecordingConfig(image_every=0)
+    with pytest.raises(ValueError, match="jpeg_quality=101"):
+        RecordingConfig(jpeg_quality=101)
