@@ -14,7 +14,6 @@ import credit
 from tools import io as wio
 from tools.cliargs import add_dataclass_args, dataclass_from_args
 from tools.gridworld import GridRunConfig, run_batch
-from tools.stats import mean_ci95
 
 CURVES = ("reward_per_step", "rms_reward_error", "rms_value_error")
 
@@ -84,6 +83,7 @@ def run_all(cfg: GridRunConfig, *, show_progress: bool = True) -> dict:
 
 def summarise(cfg: GridRunConfig, results: dict) -> dict:
     """metrics.json content: config, per-seed curves, ``final``/``early``/``mean`` blocks."""
+    from tools.stats import mean_ci95   # scipy: imported only when a run summarises
     evals = cfg.eval_episodes()
     k = cfg.world.n_active
     out = {"config": dataclasses.asdict(cfg), "eval_episodes": evals.tolist(),

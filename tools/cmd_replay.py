@@ -18,7 +18,6 @@ import warnings
 from pathlib import Path
 from urllib.parse import quote
 
-from tools.rrd_read import read_rrd
 
 
 def register(sub) -> None:
@@ -50,6 +49,7 @@ def resolve_recording(run: str | os.PathLike) -> Path:
         raise ValueError(f"{str(run)!r}: no such run folder or .rrd file")
     if path.suffix != ".rrd":
         raise ValueError(f"{str(path)!r}: not an .rrd file")
+    from tools.rrd_read import read_rrd   # rerun: imported only when replaying
     read_rrd(path)  # raises a one-line ValueError when corrupt
     return path
 
