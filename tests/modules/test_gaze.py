@@ -1,0 +1,130 @@
+"""Gaze schedulers: Eq. 11 by hand, certain vs uncertain beliefs, coverage of all modules."""
+import numpy as np
+import pytest
+
+from modules.discretize import object_state, walkway_state
+from modules.gaze import (GAZE_NAMES, RandomGaze, RoundRobinGaze, UncertaintyGaze, eq11_losses,
+                          make_gaze)
+from modules.tracking import ObjectTracker, WalkwayTracker
+from modules.vision.measurement import Measurement
+
+# Two modules, two states, three actions.
+Q_A = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 2.0]])
+Q_B = np.array([[0.0, 1.0, 0.0], [0.0, 0.5, 0.0]])
+
+
+class FixedBelief:
+    """A 'tracker' whose samples are given states (column 0), for exact Eq. 11 checks."""
+
+    def __init__(self, states, mean_state):
+        self.states, self.mean_state = np.asarray(states, float), float(mean_state)
+
+    def sample(self, rng, n):
+        assert n == len(self.states)
+        return np.column_stack([self.states, np.zeros(n)])
+
+    def estimate(self):
+        return np.array([self.mean_state, 0.0])
+
+
+IDENTITY = {"a": lambda s: s[:, 0].astype(int), "b": lambda s: s[:, 0].astype(int)}
+
+
+def test_eq11_two_modules_by_hand():
+    # A's belief: state 0 or 1 with equal weight; B is certain (state 0).
+    # Q^E_A = [0.5, 0, 1], Q^E_B = [0, 1, 0], sum = [0.5, 1, 1]: baseline = 1.
+    # loss_A = (max[1, 1, 0] + max[0, 1, 2]) / 2 - 1 = 0.5; loss_B = max[0.5, 1, 1] - 1 = 0.
+    losses = eq11_losses({"a": Q_A, "b": Q_B}, {"a": [0, 1], "b": [0, 0]})
+    assert losses == pytest.approx({"a": 0.5, "b": 0.0})
+    # weights 3/4, 1/4: Q^E_A = [0.75, 0, 0.5], sum = [0.75, 1, 0.5];
+    # loss_A = (3 * 1 + 2) / 4 - 1 = 0.25
+    losses = eq11_losses({"a": Q_A, "b": Q_B}, {"a": [0, 0, 0, 1], "b": [0, 0, 0, 0]})
+    assert losses == pytest.approx({"a": 0.25, "b": 0.0})
+
+
+def test_eq11_mean_state_variant_by_hand():
+    # Q^E_i = Q_i(mean state): A's mean state 1 -> [0, 0, 2]; sum with B = [0, 1, 2]: 2.
+    # loss_A = (1 + 2) / 2 - 2 = -0.5; loss_B = max(Q_B[0] + [0, 0, 2]) - 2 = 0.
+    losses = eq11_losses({"a": Q_A, "b": Q_B}, {"a": [0, 1], "b": [0, 0]}, {"a": 1, "b": 0},
+                         expectation="mean")
+    assert losses == pytest.approx({"a": -0.5, "b": 0.0})
+
+
+def test_uncertainty_gaze_chooses_by_eq11():
+    rng = np.random.default_rng(0)
+    trackers = {"a": FixedBelief([0, 1], 1), "b": FixedBelief([0, 0], 0)}
+    gaze = UncertaintyGaze(n_samples=2)
+    assert gaze.choose(["a", "b"], trackers, {"a": Q_A, "b": Q_B}, IDENTITY, rng) == "a"
+    assert gaze.last_losses == pytest.approx({"a": 0.5, "b": 0.0})
+    mean_gaze = UncertaintyGaze(n_samples=2, expectation="mean")
+    assert mean_gaze.choose(["a", "b"], trackers, {"a": Q_A, "b": Q_B}, IDENTITY, rng) == "b"
+
+
+def test_ties_are_broken_by_the_rng():
+    trackers = {"a": FixedBelief([0, 0], 0), "b": FixedBelief([0, 0], 0)}
+    picks = {UncertaintyGaze(n_samples=2).choose(["a", "b"], trackers, {"a": Q_A, "b": Q_A},
+                                                 IDENTITY, np.random.default_rng(s))
+             for s in range(20)}
+    assert picks == {"a", "b"}
+
+
+def _obj_state(s):
+    return object_state(s[:, 0], s[:, 1])
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_certain_module_never_preferred_over_uncertain(seed):
+    rng = np.random.default_rng(seed)
+    q = rng.normal(size=(441, 5))
+    certain, uncertain = ObjectTracker(), ObjectTracker()
+    xy = rng.uniform([1.0, -2.0], [6.0, 2.0])
+    certain.reset(xy, np.eye(2) * 1e-10)
+    uncertain.reset(xy, np.eye(2) * rng.uniform(0.2, 2.0))
+    for names in (["certain", "uncertain"], ["uncertain", "certain"]):
+        gaze = UncertaintyGaze(n_samples=32)
+        pick = gaze.choose(names, {"certain": certain, "uncertain": uncertain},
+                           {"certain": q, "uncertain": q},
+                           {"certain": _obj_state, "uncertain": _obj_state}, rng)
+        losses = gaze.last_losses
+        assert losses["certain"] == pytest.approx(0.0, abs=1e-9)
+        assert losses["uncertain"] >= losses["certain"] - 1e-9
+        if losses["uncertain"] > 1e-9:
+            assert pick == "uncertain"
+
+
+def _three_modules():
+    t = {"litter": ObjectTracker(pickup=True), "obstacle": ObjectTracker(),
+         "walkway": WalkwayTracker()}
+    t["litter"].reset(np.array([6.0, 1.0]), np.eye(2) * 0.01)
+    t["obstacle"].reset(np.array([8.0, -1.0]), np.eye(2) * 0.01)
+    t["walkway"].reset(np.array([0.2, 0.05]), np.diag([0.01, 0.001]))
+    fns = {"litter": _obj_state, "obstacle": _obj_state,
+           "walkway": lambda s: walkway_state(s[:, 0], s[:, 1])}
+    return t, fns
+
+
+@pytest.mark.parametrize("name", GAZE_NAMES)
+def test_every_scheduler_picks_every_module(name):
+    rng = np.random.default_rng(1)
+    trackers, fns = _three_modules()
+    q = {n: rng.normal(size=(441, 5)) for n in trackers}
+    gaze = make_gaze(name)
+    seen = []
+    for _ in range(40):
+        b = gaze.choose(list(trackers), trackers, q, fns, rng)
+        seen.append(b)
+        est = trackers[b].estimate()
+        trackers[b].update(Measurement(value=est, covariance=np.diag([0.01, 1e-4]), seen=True))
+        for t in trackers.values():
+            t.predict(0.0, 0.0)  # standing still: uncertainty still grows per step
+    assert set(seen) == set(trackers)
+    if name == "round-robin":
+        assert seen[:6] == ["litter", "obstacle", "walkway"] * 2
+
+
+def test_make_gaze_names():
+    assert isinstance(make_gaze("round-robin"), RoundRobinGaze)
+    assert isinstance(make_gaze("random"), RandomGaze)
+    assert isinstance(make_gaze("uncertainty", n_samples=8), UncertaintyGaze)
+    with pytest.raises(ValueError, match="gaze='fovea': must be one of uncertainty, round-robin, random"):
+        make_gaze("fovea")
