@@ -1,0 +1,58 @@
+"""walter eval-gaze: a tiny comparison run writes gaze.json and the two figures."""
+import json
+
+import cv2
+import numpy as np
+import pytest
+
+from tools.cli import main
+
+
+def _policy(tmp_path):
+    d = tmp_path / "policy"
+    d.mkdir()
+    q = np.random.default_rng(0).uniform(0, 1, (3, 441, 5))
+    np.savez(d / "checkpoint.npz", q=q)
+    return d
+
+
+@pytest.mark.render
+def test_eval_gaze_tiny_run(tmp_path, capsys):
+    out = tmp_path / "eval"
+    status = main(["eval-gaze", "--policy", str(_policy(tmp_path)), "--episodes", "1",
+                   "--seeds", "0,1", "--noise", "0,2", "--episode-steps", "12",
+                   "--fixation-frames", "4", "--out", str(out)])
+    assert status == 0
+    assert "reward per step" in capsys.readouterr().out
+    res = json.loads((out / "gaze.json").read_text())["results"]
+    assert set(res) == {"0", "2"}
+    for block in res.values():
+        assert set(block) == {"uncertainty", "round-robin", "random"}
+        for sched, entry in block.items():
+            for k in ("reward_per_step", "litter_per_episode", "obstacle_hits_per_episode",
+                      "on_walkway_fraction"):
+                assert set(entry[k]) == {"mean", "ci95"} and np.isfinite(entry[k]["mean"])
+            assert entry["n_episodes"] == 2
+            assert sum(entry["fixation_share"].values()) == pytest.approx(1.0)
+        # 12 steps over 3 modules in turn: exactly a third each
+        assert block["round-robin"]["fixation_share"] == pytest.approx(
+            {"litter": 1 / 3, "obstacle": 1 / 3, "walkway": 1 / 3})
+        assert "uncertainty_minus_this_reward_per_step" in block["random"]
+    for name in ("fig3b.png", "fixations.png"):
+        img = cv2.imread(str(out / name))
+        assert img is not None and img.std() > 10
+    sheet = cv2.imread(str(out / "fixations.png"))
+    assert sheet.shape[1] == 4 * 256  # four 2x-scaled 128-px views per row
+
+
+@pytest.mark.parametrize("argv, needle", [
+    (["--schedulers", "uncertainty,fovea"], "schedulers="),
+    (["--noise", "-1"], "noise="),
+    (["--policy", "/nonexistent/run"], "no checkpoint.npz"),
+])
+def test_eval_gaze_bad_input_is_one_line_and_writes_nothing(tmp_path, capsys, argv, needle):
+    out = tmp_path / "never"
+    assert main(["eval-gaze", *argv, "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and needle in err[0]
+    assert not out.exists()
