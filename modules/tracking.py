@@ -35,7 +35,9 @@ measurement (mean = measured point, covariance = the measurement's) instead of f
 it when
   * the tracker is ``lost`` (never initialised, ``mark_lost()`` was called, the tracked
     object was predicted to be picked up: within ``pickup_radius_m`` of the root when
-    ``pickup`` is on (litter), or passed behind: x < -``behind_m``), or
+    ``pickup`` is on (litter), or passed behind: x crossed -``behind_m`` this step; an
+    object measured when already behind is kept, so that a privileged "nearest object"
+    behind the avatar does not re-trigger), or
   * the measurement fails the Mahalanobis gate: (z - x)^T (P + R)^-1 (z - x) >
     ``gate_chi2`` (99 % of chi^2 with 2 dof by default), i.e. it is another object.
 A lost tracker's belief is a broad prior (``prior_xy_m``, ``prior_sd_m``: "some object
@@ -216,10 +218,12 @@ class ObjectTracker(_Tracker):
         q = (np.deg2rad(c.turn_sd_deg) ** 2 * np.outer(perp, perp)
              + np.diag([(c.forward_sd_frac * f) ** 2, 0.0])
              + np.eye(2) * (c.drift_sd_m_per_m**2 * f + c.drift_sd_m_per_step**2))
+        x0 = self.kf.x[0, 0]
         self.kf.predict(u=np.array([[float(forward_m)]]), B=np.array([[-1.0], [0.0]]),
                         F=rot, Q=q)
         x, y = self.mean
-        if (self.pickup and np.hypot(x, y) < c.pickup_radius_m) or x < -c.behind_m:
+        # only a crossing counts: an object measured already behind stays tracked
+        if (self.pickup and np.hypot(x, y) < c.pickup_radius_m) or (x0 >= -c.behind_m > x):
             self.mark_lost()
 
     def update(self, m: Measurement) -> bool:

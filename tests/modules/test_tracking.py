@@ -155,6 +155,9 @@ def test_litter_picked_up_and_obstacle_passed_become_lost_then_reinit():
         obstacle.predict(0.0, FORWARD_M)
         n += 1
     assert n == 4  # x = 0.5 - 4 * 0.39 = -1.06 < -1.0: passed behind
+    obstacle.update(_meas([1.5, np.deg2rad(150)]))  # measured while already behind: kept
+    obstacle.predict(0.0, FORWARD_M)
+    assert not obstacle.lost
 
 
 def test_samples_match_belief():
