@@ -17,6 +17,7 @@ COMMANDS: dict[str, str] = {
     "gridworld": "tools.cmd_gridworld",
     "bench": "tools.cmd_bench",
     "scene": "tools.cmd_scene",
+    "train": "tools.cmd_train",
     "eval-gaze": "tools.cmd_eval_gaze",
 }
 

@@ -1,0 +1,141 @@
+"""walter train: outputs, determinism, resume, checkpoint errors, --rewards errors."""
+import json
+
+import numpy as np
+import pytest
+
+from tools import cli
+from tools.train import TrainConfig, train
+from tools.train_perception import have_perception
+
+SHORT = dict(scene="small", episode_steps=30, perception="privileged", checkpoint_every=1,
+             record_every=2, seed=3)
+
+
+def _cfg(**kw):
+    return TrainConfig(**{**SHORT, "episodes": 4, **kw})
+
+
+def _tables(out):
+    with np.load(out / "checkpoint.npz") as d:
+        return {k: np.array(d[k]) for k in d.files if k != "meta"}
+
+
+def _summary(out):
+    s = json.loads((out / "summary.json").read_text())
+    s.pop("elapsed_s_this_invocation")
+    return s
+
+
+@pytest.fixture(scope="module")
+def full_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("full")
+    train(_cfg(), out, show_progress=False)
+    return out
+
+
+def test_outputs_exist_and_summary_has_rows_and_estimates(full_run):
+    names = {p.name for p in full_run.iterdir()}
+    assert {"config.json", "summary.json", "checkpoint.npz", "run.rrd", "fig8.png",
+            "fig9.png", "learning.png"} <= names
+    s = _summary(full_run)
+    assert len(s["episodes"]) == 4 and s["complete"]
+    row = s["episodes"][0]
+    for key in ("active", "return_G", "litter_collected", "obstacle_hit_steps",
+                "on_walkway_fraction", "distance_walked_m", "fixation_shares"):
+        assert key in row
+    assert 2 <= len(row["active"]) <= 3
+    assert row["distance_walked_m"] == pytest.approx(30 * 1.3 * 0.3, rel=1e-6)
+    for m in ("litter", "obstacle", "walkway"):
+        block = s["reward_estimates"][m]
+        assert {"normalised_rms_error", "mean_estimate_on_paid", "configured_reward",
+                "normalised_rms_error_first_checkpoint"} <= set(block)
+    assert s["reward_estimates"]["litter"]["configured_reward"] == 4.0
+    from tools.rrd_read import read_rrd
+    rec = read_rrd(full_run / "run.rrd")
+    paths = rec.entity_paths()
+    assert any(p.startswith("/episode/") for p in paths)
+
+
+def test_same_seed_gives_identical_summary(full_run, tmp_path):
+    train(_cfg(), tmp_path, show_progress=False)
+    assert _summary(tmp_path) == _summary(full_run)
+    other = tmp_path / "other"
+    train(_cfg(seed=4), other, show_progress=False)
+    assert _summary(other)["episodes"] != _summary(full_run)["episodes"]
+
+
+def test_interrupted_then_resumed_equals_uninterrupted(full_run, tmp_path):
+    def stop(episode, t):
+        if episode == 2 and t == 11:
+            raise KeyboardInterrupt
+    with pytest.raises(KeyboardInterrupt):
+        train(_cfg(), tmp_path, show_progress=False, on_step=stop)
+    assert json.loads((tmp_path / "summary.json").read_text())["episodes_done"] == 2
+    assert (tmp_path / "run.rrd").is_file()
+    train(None, tmp_path, resume=True, show_progress=False)
+    a, b = _tables(full_run), _tables(tmp_path)
+    assert a.keys() == b.keys()
+    for k in a:
+        np.testing.assert_array_equal(a[k], b[k], err_msg=k)
+    assert _summary(tmp_path)["episodes"] == _summary(full_run)["episodes"]
+
+
+def _one_line_error(capsys, argv):
+    status = cli.main(argv)
+    err = capsys.readouterr().err.strip()
+    assert status == 2 and "\n" not in err and "error" in err
+    return err
+
+
+def test_corrupt_or_mismatched_checkpoint_is_a_one_line_error(full_run, tmp_path, capsys):
+    import shutil
+    run = tmp_path / "run"
+    shutil.copytree(full_run, run)
+    (run / "checkpoint.npz").write_bytes(b"not a zip file")
+    assert "corrupt" in _one_line_error(capsys, ["train", "--resume", str(run)])
+    shutil.copy(full_run / "checkpoint.npz", run / "checkpoint.npz")
+    cfg = json.loads((run / "config.json").read_text())
+    cfg["rewards"] = "litter=1"
+    (run / "config.json").write_text(json.dumps(cfg))
+    assert "another run" in _one_line_error(capsys, ["train", "--resume", str(run)])
+    assert "only --episodes" in _one_line_error(
+        capsys, ["train", "--resume", str(run), "--seed", "5"])
+
+
+@pytest.mark.parametrize("text", ["litter=x", "food=1", "litter", "litter=1,litter=2",
+                                  "walkway=inf"])
+def test_bad_rewards_one_line_error_nothing_written(tmp_path, capsys, text):
+    out = tmp_path / "out"
+    err = _one_line_error(capsys, ["train", "--rewards", text, "--out", str(out)])
+    assert "rewards" in err
+    assert not out.exists()
+
+
+@pytest.mark.slow
+def test_other_reward_values_are_learned(tmp_path):
+    """Estimates per payment follow the configured rewards (litter 1, obstacle 2, walkway 0.3)."""
+    rewards = {"litter": 1.0, "obstacle": 2.0, "walkway": 0.3}
+    text = ",".join(f"{k}={v:g}" for k, v in rewards.items())
+    s = train(TrainConfig(**{**SHORT, "episodes": 30, "episode_steps": 40, "record_every": 0,
+                             "checkpoint_every": 10, "rewards": text}),
+              tmp_path, show_progress=False)
+    est = s["reward_estimates"]
+    for m in ("obstacle", "walkway"):
+        assert est[m]["configured_reward"] == rewards[m]
+        assert est[m]["normalised_rms_error"] < 0.7 * est[m]["normalised_rms_error_initial"], m
+        assert abs(est[m]["mean_estimate_on_paid"] - rewards[m]) < 0.3 * rewards[m], (m, est[m])
+
+
+@pytest.mark.render
+@pytest.mark.skipif(not have_perception(), reason="needs modules/perception.py (issue 5)")
+def test_short_rendered_run_end_to_end(tmp_path):
+    s = train(TrainConfig(**{**SHORT, "perception": "rendered", "episodes": 2,
+                             "episode_steps": 12, "record_every": 1, "image_every": 3}),
+              tmp_path, show_progress=False)
+    assert s["episodes_done"] == 2
+    shares = s["episodes"][0]["fixation_shares"]
+    assert set(shares) <= {"litter", "obstacle", "walkway"} and abs(sum(shares.values()) - 1) < 1e-9
+    from tools.rrd_read import read_rrd
+    assert (tmp_path / "fig8.png").stat().st_size > 10_000
+    read_rrd(tmp_path / "run.rrd")
