@@ -10,6 +10,7 @@ import importlib
 BENCHES: dict[str, str] = {
     "gridworld": "tools.bench_gridworld",
     "step": "tools.bench_step",
+    "train": "tools.bench_train",
 }
 
 

@@ -66,7 +66,8 @@ def _per_state(weights: np.ndarray, values: np.ndarray) -> np.ndarray:
 
 def fig8(agent: ModularAgent, configured: dict[str, float], rows: list[dict], path) -> None:
     """Fig. 8: (A) true vs estimated reward per state, (B) normalised error over episodes."""
-    fig, axes = plt.subplots(3, 3, figsize=(13, 12), gridspec_kw={"height_ratios": [1, 1, 0.7]})
+    fig, axes = plt.subplots(3, 3, figsize=(14, 12), gridspec_kw={"height_ratios": [1, 1, 0.7]},
+                             layout="constrained")
     for i, m in enumerate(MODULES):
         v = agent.visits[i]
         with np.errstate(invalid="ignore", divide="ignore"):
@@ -78,7 +79,7 @@ def fig8(agent: ModularAgent, configured: dict[str, float], rows: list[dict], pa
         mesh = state_map(axes[0, i], m, true, title=f"{m}: true reward (empirical, "
                          f"configured {configured[m]:g})", **kw)
         state_map(axes[1, i], m, est, title=f"{m}: estimated reward r̂ (visit-weighted)", **kw)
-        fig.colorbar(mesh, ax=axes[:2, i], shrink=0.6, location="bottom", pad=0.05)
+        fig.colorbar(mesh, ax=axes[:2, i], shrink=0.6, location="bottom")
         ep = [r["episode"] + 1 for r in rows]
         err = [r["normalised_rms_error"][m] for r in rows]
         axes[2, i].plot(ep, err, color="C3")
@@ -94,21 +95,21 @@ def fig8(agent: ModularAgent, configured: dict[str, float], rows: list[dict], pa
 
 def fig9(agent: ModularAgent, path) -> None:
     """Fig. 9: (A) V(s) = max_a Q(s, a) initial / final, (B) greedy policy initial / final."""
-    fig, axes = plt.subplots(2, 6, figsize=(24, 8))
+    fig, axes = plt.subplots(2, 6, figsize=(26, 8), layout="constrained")
     for i, m in enumerate(MODULES):
         visited = agent.visits[i].sum(axis=1) > 0
         for row, (q, when) in enumerate(((agent.q_init[i], "initial"), (agent.q[i], "final"))):
             v = q.max(axis=1)
             mesh = state_map(axes[row, i], m, v, cmap="viridis",
                              title=f"(A) {m}: V̂(s) {when}")
-            fig.colorbar(mesh, ax=axes[row, i], shrink=0.7)
+            fig.colorbar(mesh, ax=axes[row, i], shrink=0.7, location="bottom")
             pol = q.argmax(axis=1).astype(float)
             if when == "final":
                 pol = np.where(visited, pol, np.nan)
             state_map(axes[row, 3 + i], m, pol, cmap=POLICY_COLORS, vmin=-0.5, vmax=4.5,
                       title=f"(B) {m}: policy π̂(s) {when}")
     handles = [plt.Rectangle((0, 0), 1, 1, color=POLICY_COLORS(k)) for k in range(5)]
-    fig.legend(handles, ACTION_LABELS, loc="lower center", ncol=5, fontsize=9)
+    fig.legend(handles, ACTION_LABELS, loc="outside lower center", ncol=5, fontsize=10)
     fig.suptitle("Fig. 9 — value functions and policies: top row initial (random), bottom "
                  "row after learning (unvisited states grey in the final policy)", fontsize=11)
     save(fig, path)
@@ -123,7 +124,7 @@ def _series(rows, key, module=None):
 
 def learning(rows: list[dict], configured: dict[str, float], path) -> None:
     """Per-episode metrics with moving averages (window ~ n/20)."""
-    fig, axes = plt.subplots(2, 3, figsize=(15, 8))
+    fig, axes = plt.subplots(2, 3, figsize=(15, 8), layout="constrained")
     window = max(1, len(rows) // 20)
     panels = [("return_G", None, "return G per episode (active modules)"),
               ("litter_collected", "litter", "litter collected (litter active)"),

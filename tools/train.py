@@ -37,8 +37,9 @@ class TrainConfig:
 
     episodes: int = 40
     """episodes to run (the paper: 1000); each has 325 decision steps of 300 ms"""
-    perception: Literal["rendered", "privileged"] = "rendered"
-    """rendered: pixels, visual routines, gaze; privileged: noisy ground truth (fast)"""
+    perception: Literal["rendered", "privileged", "truth"] = "rendered"
+    """rendered: pixels, visual routines, trackers, gaze; privileged: noisy ground truth
+    measurements, trackers, gaze (fast); truth: noiseless discretised ground truth, no gaze"""
     gaze: Literal["uncertainty", "round-robin", "random"] = "uncertainty"
     """gaze scheduler choosing the one module that looks each step (Eq. 11)"""
     rewards: str = "litter=4,obstacle=1,walkway=0.8"
@@ -81,8 +82,9 @@ class TrainConfig:
                 raise ValueError(f"{name}={getattr(self, name)!r}: must be an integer >= 1")
         if self.record_every < 0:
             raise ValueError(f"record_every={self.record_every!r}: must be >= 0")
-        if self.perception not in ("rendered", "privileged"):
-            raise ValueError(f"perception={self.perception!r}: must be rendered or privileged")
+        if self.perception not in ("rendered", "privileged", "truth"):
+            raise ValueError(f"perception={self.perception!r}: must be rendered, privileged "
+                             "or truth")
         if self.gaze not in ("uncertainty", "round-robin", "random"):
             raise ValueError(f"gaze={self.gaze!r}: must be uncertainty, round-robin or random")
         if self.policy not in ("softmax", "random"):

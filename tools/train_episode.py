@@ -21,13 +21,12 @@ from tools.train_perception import make_perception, truth_from_observation
 class EpisodeRunner:
     """Owns the environment; ``run_episode(e)`` plays and learns one episode, returns its row."""
 
-    def __init__(self, cfg, agent: ModularAgent, sink=None, *, on_step=None, progress=None,
-                 use_stand_in: bool = False) -> None:
+    def __init__(self, cfg, agent: ModularAgent, sink=None, *, on_step=None,
+                 progress=None) -> None:
         from scenes import make_env  # noqa: PLC0415
 
         self.cfg, self.agent, self.sink = cfg, agent, sink
         self.on_step, self.progress = on_step, progress
-        self.use_stand_in = use_stand_in
         rewards = cfg.reward_values
         self.task_config = TaskConfig(episode_steps=cfg.episode_steps,
                                       litter_reward=rewards["litter"],
@@ -62,8 +61,7 @@ class EpisodeRunner:
         self.env.random_state.seed(env_rng.integers(0, 2**32, size=4, dtype=np.uint64)
                                    .astype(np.uint32))
         timestep = self.env.reset()
-        perception = make_perception(self.cfg.perception, self.cfg.gaze, perc_rng,
-                                     use_stand_in=self.use_stand_in)
+        perception = make_perception(self.cfg.perception, self.cfg.gaze, perc_rng)
         if self.cfg.perception == "rendered":
             self._make_ego()
         truth = truth_from_observation(timestep.observation)
@@ -86,9 +84,11 @@ class EpisodeRunner:
         self.render_fn = render_fn
 
     def _perceive(self, perception, truth, agent_rng):
-        privileged = self.cfg.perception == "privileged"
-        ps = perception.step(self.agent.q_tables(), truth=truth if privileged else None,
-                             render_fn=None if privileged else self.render_fn)
+        rendered = self.cfg.perception == "rendered"
+        physics, avatar = self.env.physics, self.task.avatar
+        ps = perception.step(self.agent.q_tables(), truth=None if rendered else truth,
+                             render_fn=self.render_fn if rendered else None,
+                             pose_world=(avatar.xy(physics), avatar.heading_rad(physics)))
         states = perception.states()
         if self.cfg.policy == "random":
             action = int(agent_rng.integers(len(self.actions_deg)))

@@ -3,7 +3,7 @@
 The stand-in (``GroundTruthPerception``) discretises the task's ground truth directly —
 privileged, noiseless, no gaze — and has the same methods as the gaze helper's
 ``Perception`` (issue 5), so the loop does not care which one it drives.
-``make_perception`` picks the real one when ``modules/perception.py`` exists.
+``make_perception`` returns the stand-in for ``--perception truth``.
 """
 from __future__ import annotations
 
@@ -53,8 +53,8 @@ class GroundTruthPerception:
         self._active = tuple(active)
         self._truth = {m: np.asarray(truth[m], float) for m in self._active}
 
-    def step(self, q_tables, *, truth=None, render_fn=None) -> StandInStep:
-        del q_tables, render_fn
+    def step(self, q_tables, *, truth=None, render_fn=None, pose_world=None) -> StandInStep:
+        del q_tables, render_fn, pose_world
         if truth is not None:
             self._truth = {m: np.asarray(truth[m], float) for m in self._active}
         return StandInStep()
@@ -74,18 +74,17 @@ def have_perception() -> bool:
     return importlib.util.find_spec("modules.perception") is not None
 
 
-def make_perception(mode: str, gaze: str, rng: np.random.Generator, *,
-                    use_stand_in: bool = False):
-    """A ``modules.perception.Perception`` for ``mode``/``gaze``, or the stand-in.
+def make_perception(mode: str, gaze: str, rng: np.random.Generator):
+    """The perception of one episode for ``mode``.
 
-    Without ``modules/perception.py`` only ``mode="privileged"`` works (the stand-in);
-    ``rendered`` then raises ``ValueError``.
+    ``"truth"``: the stand-in (noiseless discretised ground truth, no gaze);
+    ``"privileged"`` / ``"rendered"``: ``modules.perception.Perception``.
     """
-    if use_stand_in or not have_perception():
-        if mode != "privileged":
-            raise ValueError(f"perception={mode!r}: needs modules/perception.py (issue 5), "
-                             "not available yet; use --perception privileged")
+    if mode == "truth":
         return GroundTruthPerception()
+    if not have_perception():
+        raise ValueError(f"perception={mode!r}: needs modules/perception.py (issue 5); "
+                         "use --perception truth")
     from modules.perception import Perception, PerceptionConfig  # noqa: PLC0415
 
     return Perception(PerceptionConfig(mode=mode, gaze=gaze), rng=rng)

@@ -75,11 +75,12 @@ def test_oracle_learns_from_individual_rewards_other_rules_do_not():
             assert np.isclose(est.sum(), 5.0, atol=1e-2)             # only the sum is known
 
 
-def test_credit_recovers_rewards_from_global_reward_under_the_protocol():
+@pytest.mark.parametrize("rewards", [{"litter": 4.0, "obstacle": 1.0, "walkway": 0.8},
+                                     {"litter": 1.0, "obstacle": 2.0, "walkway": 0.3}])
+def test_credit_recovers_rewards_from_global_reward_under_the_protocol(rewards):
     """Synthetic world: random states, true rewards 4/1/0.8 paid in some states (litter
     and obstacle at random there); only G is shown. Estimates per payment approach the
-    configured rewards."""
-    rewards = {"litter": 4.0, "obstacle": 1.0, "walkway": 0.8}
+    configured rewards, for the paper's values and others."""
     agent = make()
     rng = np.random.default_rng(1)
     for episode in range(40):
