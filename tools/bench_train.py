@@ -38,31 +38,38 @@ def time_mode(mode: str, steps: int, scene: str = "default") -> dict:
     agent = ModularAgent(cfg.agent, ts.init_generator(cfg.seed))
     step_s: list[float] = []
     render_s: list[float] = []
-    state = {"last": None}
+    step_cpu: list[float] = []
+    render_cpu: list[float] = []
+    state = {"last": None, "cpu": None}
 
     def on_step(episode, t):
-        now = time.perf_counter()
+        now, cpu = time.perf_counter(), time.process_time()
         if state["last"] is not None:
             step_s.append(now - state["last"])
+            step_cpu.append(cpu - state["cpu"])
         if runner.ego is not None:
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             runner.ego.render()
             render_s.append(time.perf_counter() - t0)
-        state["last"] = time.perf_counter()
+            render_cpu.append(time.process_time() - c0)
+        state["last"], state["cpu"] = time.perf_counter(), time.process_time()
 
     runner = EpisodeRunner(cfg, agent, None, on_step=on_step)
     try:
-        t0 = time.perf_counter()
-        runner._start(0, None)  # warm-up episode start (imports, GL context)
-        t1 = time.perf_counter()
+        runner._start(0, None)  # warm-up (imports, GL context)
+        t0, r0 = time.perf_counter(), time.process_time()
+        runner._start(0, None)  # a timed episode start
+        t1, reset_cpu = time.perf_counter(), time.process_time() - r0
         c0, w0 = time.process_time(), time.perf_counter()
         runner.run_episode(0)
         cpu_share = (time.process_time() - c0) / (time.perf_counter() - w0)
     finally:
         runner.close()
     return {"step_ms": 1e3 * statistics.median(step_s), "cpu_share": cpu_share,
+            "step_cpu_ms": 1e3 * statistics.mean(step_cpu),
+            "render_cpu_ms": 1e3 * statistics.mean(render_cpu) if render_cpu else None,
             "render_ms": 1e3 * statistics.median(render_s) if render_s else None,
-            "reset_s": t1 - t0}
+            "reset_s": t1 - t0, "reset_cpu_s": reset_cpu}
 
 
 def run(args) -> int:
@@ -79,13 +86,18 @@ def run(args) -> int:
     for m, r in results.items():
         line = (f"  {m:>10}: {1e3 / r['step_ms']:8.1f} decision steps/s  "
                 f"({r['step_ms']:6.2f} ms/step, {r['step_ms'] / base:5.2f}x {modes[0]}; "
-                f"episode start {r['reset_s']:.2f} s; this process got "
+                f"episode start {r['reset_s']:.2f} s, CPU {r['reset_cpu_s']:.2f} s; "
+                f"this process got "
                 f"{100 * r['cpu_share']:.0f}% of a core)")
+        line += f"\n{'':>14}CPU time {r['step_cpu_ms']:.2f} ms/step (all threads)"
         if r["render_ms"]:
             line += (f"\n{'':>14}full step = {r['step_ms'] / r['render_ms']:.2f}x the bare "
-                     f"render of the same frame ({r['render_ms']:.2f} ms)")
+                     f"render of the same frame ({r['render_ms']:.2f} ms; CPU time "
+                     f"{r['step_cpu_ms'] / r['render_cpu_ms']:.2f}x, "
+                     f"{r['render_cpu_ms']:.2f} ms)")
         print(line)
-    paper = {m: 1000 * 325 * r["step_ms"] / 1e3 / 3600 for m, r in results.items()}
-    print("  paper scale (1000 x 325 steps), steps only: " + ", ".join(
-        f"{m} ~{h:.1f} h" for m, h in paper.items()))
+    paper = {m: 1000 * (325 * r["step_cpu_ms"] / 1e3 + r["reset_cpu_s"]) / 3600
+             for m, r in results.items()}
+    print("  paper scale (1000 episodes x 325 steps) on one free core, from CPU times: "
+          + ", ".join(f"{m} ~{h:.1f} h" for m, h in paper.items()))
     return 0
