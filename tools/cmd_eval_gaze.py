@@ -3,7 +3,7 @@
 The three schedulers run on the same scenes (episode e of seed s replays the same
 layout and the same random streams for every scheduler and noise level) with the same
 fixed module Q tables (``--policy RUN_DIR``: its checkpoint.npz; otherwise trained
-first in DIR/policy with oracle credit and privileged perception). All three modules
+first in DIR/policy with oracle credit on noiseless ground truth). All three modules
 are active; the policy acts by softmax (Eq. 9) at ``--tau`` and does not learn.
 Outputs: DIR/gaze.json, DIR/fig3b.png, DIR/fixations.png.
 """
@@ -54,6 +54,8 @@ class EvalGazeConfig:
     """softmax temperature of the fixed policy (Eq. 9)"""
     n_samples: int = 32
     """belief samples per module for the Eq. 11 loss"""
+    expectation: Literal["samples", "mean"] = "samples"
+    """Eq. 11 Q^E: mean over belief samples (Sprague) or the state of the belief mean"""
     train_episodes: int = 200
     """without --policy: episodes of the oracle-credit training run in DIR/policy"""
     fixation_frames: int = 12
@@ -71,6 +73,8 @@ class EvalGazeConfig:
         if bad or not self.schedulers or len(set(self.schedulers)) != len(self.schedulers):
             raise ValueError(f"schedulers={self.schedulers!r}: must be distinct names from "
                              f"{', '.join(GAZE_NAMES)}")
+        if self.expectation not in ("samples", "mean"):
+            raise ValueError(f"expectation={self.expectation!r}: must be samples or mean")
         if self.perception not in ("privileged", "rendered"):
             raise ValueError(f"perception={self.perception!r}: must be privileged or rendered")
         if not (math.isfinite(self.tau) and self.tau > 0):
@@ -93,11 +97,17 @@ def load_policy(run_dir) -> np.ndarray:
 
 
 def train_policy(cfg: EvalGazeConfig, out: Path) -> np.ndarray:
-    """Train Q tables with oracle credit, privileged perception, into out/policy."""
+    """Train Q tables with oracle credit into out/policy.
+
+    Privileged and noiseless (``perception="truth"``: discretised ground truth, no gaze),
+    alpha 0.2, tau 0.5 -> 0.02: trained under noisy perception with uncertainty gaze the
+    walkway module hardly learned (measured: on-walkway 5-9 % after 100 episodes).
+    """
     from tools.train import TrainConfig, train  # noqa: PLC0415
 
-    tcfg = TrainConfig(episodes=cfg.train_episodes, perception="privileged", learner="oracle",
-                       seed=cfg.seeds[0], scene=cfg.scene, episode_steps=cfg.episode_steps,
+    tcfg = TrainConfig(episodes=cfg.train_episodes, perception="truth", learner="oracle",
+                       seed=1000 + cfg.seeds[0], scene=cfg.scene, episode_steps=cfg.episode_steps,
+                       alpha=0.2, tau_start=0.5, tau_end=0.02,
                        tau_decay_episodes=max(1.0, cfg.train_episodes / 4), record_every=0)
     train(tcfg, out / "policy")
     return load_policy(out / "policy")
@@ -131,7 +141,8 @@ class GazeEvaluator:
         env_ss, perc_ss, act_ss = np.random.SeedSequence([seed, episode, 7]).spawn(3)
         self.env.random_state.seed(env_ss.generate_state(4))
         self.env.reset()
-        pcfg = PerceptionConfig(mode=mode, gaze=gaze, noise=noise, n_samples=self.cfg.n_samples)
+        pcfg = PerceptionConfig(mode=mode, gaze=gaze, noise=noise, n_samples=self.cfg.n_samples,
+                                expectation=self.cfg.expectation)
         p = Perception(pcfg, rng=np.random.default_rng(perc_ss))
         p.reset(MODULES, self._truth())
         render_fn = self._make_render_fn() if mode == "rendered" else None

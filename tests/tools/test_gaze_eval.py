@@ -56,3 +56,16 @@ def test_eval_gaze_bad_input_is_one_line_and_writes_nothing(tmp_path, capsys, ar
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and needle in err[0]
     assert not out.exists()
+
+
+@pytest.mark.slow
+@pytest.mark.render
+def test_eval_gaze_trains_a_policy_without_one(tmp_path):
+    out = tmp_path / "eval"
+    assert main(["eval-gaze", "--train-episodes", "1", "--episodes", "1", "--seeds", "0",
+                 "--noise", "1", "--episode-steps", "9", "--schedulers", "uncertainty,random",
+                 "--expectation", "mean", "--fixation-frames", "4", "--out", str(out)]) == 0
+    summary = json.loads((out / "gaze.json").read_text())
+    assert summary["policy"] == str(out / "policy")
+    assert (out / "policy" / "checkpoint.npz").is_file()
+    assert set(summary["results"]["1"]) == {"uncertainty", "random"}
