@@ -5,7 +5,8 @@ layout and the same random streams for every scheduler and noise level) with the
 fixed module Q tables (``--policy RUN_DIR``: its checkpoint.npz; otherwise trained
 first in DIR/policy with oracle credit on noiseless ground truth). All three modules
 are active; the policy acts by softmax (Eq. 9) at ``--tau`` and does not learn.
-Outputs: DIR/gaze.json, DIR/fig3b.png, DIR/fixations.png.
+Outputs: DIR/gaze.json (summaries, and per-episode metrics in "episodes" ordered by
+seed, then episode), DIR/fig3b.png, DIR/fixations.png.
 """
 from __future__ import annotations
 
@@ -255,7 +256,9 @@ def evaluate(cfg: EvalGazeConfig, out: Path, *, q: np.ndarray | None = None,
                             rows[(noise, g)].append(ev.episode(seed, e, g, noise, mode=cfg.perception))
                             bar.update(1)
         summary = {"config": dataclasses.asdict(cfg), "policy": policy,
-                   "results": summarise(rows, cfg)}
+                   "results": summarise(rows, cfg),
+                   "episodes": {f"{n:g}": {g: [{k: e[k] for k in METRICS} for e in rows[(n, g)]]
+                                           for g in cfg.schedulers} for n in cfg.noise}}
         wio.write_json(out / "gaze.json", summary)
         gaze_figures.fig3b(summary, out / "fig3b.png")
         gaze_figures.fixation_sheet(ev, cfg, out / "fixations.png")
