@@ -149,7 +149,8 @@ class _Run:
         self.rng_states: list | None = None
 
     def checkpoint(self, agent_state: dict | None = None) -> None:
-        if self.first_checkpoint is None and self.next_episode > 0:
+        """Write checkpoint.npz; ``agent_state`` = a snapshot from an episode start (Ctrl-C)."""
+        if self.first_checkpoint is None and self.next_episode > 0 and agent_state is None:
             est = reward_estimates(self.agent, self.cfg.reward_values)
             self.first_checkpoint = {"episode": self.next_episode, "normalised_rms_error": {
                 m: v["normalised_rms_error"] for m, v in est.items()}}

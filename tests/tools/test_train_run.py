@@ -78,7 +78,9 @@ def test_interrupted_then_resumed_equals_uninterrupted(full_run, tmp_path):
     assert a.keys() == b.keys()
     for k in a:
         np.testing.assert_array_equal(a[k], b[k], err_msg=k)
-    assert _summary(tmp_path)["episodes"] == _summary(full_run)["episodes"]
+    resumed, full = _summary(tmp_path), _summary(full_run)
+    assert resumed["episodes"] == full["episodes"]
+    assert resumed["reward_estimates"] == full["reward_estimates"]
 
 
 def _one_line_error(capsys, argv):
