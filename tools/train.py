@@ -37,7 +37,7 @@ class TrainConfig:
 
     episodes: int = 50
     """episodes to run (the paper: 1000); each has 325 decision steps of 300 ms. The default
-    takes ~5 CPU-minutes rendered (~5-6 s per episode on one free core)"""
+    takes ~3 minutes rendered on a free core (~3.3 s per episode)"""
     perception: Literal["rendered", "privileged", "truth"] = "rendered"
     """rendered: pixels, visual routines, trackers, gaze; privileged: noisy ground truth
     measurements, trackers, gaze (fast); truth: noiseless discretised ground truth, no gaze"""
