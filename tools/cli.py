@@ -19,6 +19,8 @@ COMMANDS: dict[str, str] = {
     "scene": "tools.cmd_scene",
     "eval-vision": "tools.cmd_eval_vision",
     "replay": "tools.cmd_replay",
+    "train": "tools.cmd_train",
+    "eval-gaze": "tools.cmd_eval_gaze",
 }
 
 

@@ -12,6 +12,7 @@ BENCHES: dict[str, str] = {
     "step": "tools.bench_step",
     "vision": "tools.bench_vision",
     "sink": "tools.bench_sink",
+    "train": "tools.bench_train",
 }
 
 
