@@ -3,6 +3,10 @@
 ``make_env`` returns a dm_control ``composer.Environment``; ``scenes.gym_env`` holds the
 Gymnasium adapter. ``scenes.layout`` is pure numpy (importing it loads no MuJoCo).
 """
+import os
+
+# Offscreen rendering on CPU machines: EGL, chosen before mujoco is first imported.
+os.environ.setdefault("MUJOCO_GL", "egl")
 
 
 def make_env(*args, **kwargs):
