@@ -6,7 +6,7 @@ fixed module Q tables (``--policy RUN_DIR``: its checkpoint.npz; otherwise train
 first in DIR/policy with oracle credit on noiseless ground truth). All three modules
 are active; the policy acts by softmax (Eq. 9) at ``--tau`` and does not learn.
 Outputs: DIR/gaze.json (summaries, and per-episode metrics in "episodes" ordered by
-seed, then episode), DIR/fig3b.png, DIR/fixations.png.
+seed, then episode), DIR/fig3b.png, DIR/fixations.png, DIR/run.rrd.
 """
 from __future__ import annotations
 
@@ -232,7 +232,7 @@ def run(args) -> int:
     out = wio.prepare_out_dir(args.out)
     summary = evaluate(cfg, out, q=q, policy=args.policy)
     print(format_table(summary))
-    print(f"wrote {out}/: gaze.json fig3b.png fixations.png")
+    print(f"wrote {out}/: gaze.json fig3b.png fixations.png run.rrd")
     return 0
 
 
@@ -262,9 +262,23 @@ def evaluate(cfg: EvalGazeConfig, out: Path, *, q: np.ndarray | None = None,
         wio.write_json(out / "gaze.json", summary)
         gaze_figures.fig3b(summary, out / "fig3b.png")
         gaze_figures.fixation_sheet(ev, cfg, out / "fixations.png")
+        record(out / "run.rrd", summary)
     finally:
         ev.close()
     return summary
+
+
+def record(path: Path, summary: dict) -> None:
+    """run.rrd: the config and every episode's metrics per noise level and scheduler,
+    over the index of the (seed, episode) pair (timeline ``episode``)."""
+    from tools.rerun_sink import RerunSink  # noqa: PLC0415  (rerun only when recording)
+
+    with RerunSink(path, application_id="walter_eval_gaze", blueprint=None) as sink:
+        sink.log_config(summary["config"])
+        for noise, block in summary["episodes"].items():
+            for g, eps in block.items():
+                sink.log_curves(f"gaze/noise_{noise}/{g}", "episode", np.arange(len(eps)),
+                                {k: np.array([e[k] for e in eps], float) for k in METRICS})
 
 
 def format_table(summary: dict) -> str:

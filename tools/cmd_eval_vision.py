@@ -1,7 +1,8 @@
 """``walter eval-vision``: accuracy of the visual routines on rendered walks (issue 4).
 
 Writes DIR/vision.json (metrics per routine, distance bands, the issue targets with
-pass/fail), DIR/errors.png (estimate vs truth per routine) and DIR/frames.png (a contact
+pass/fail), DIR/errors.png (estimate vs truth per routine), DIR/run.rrd (the same per
+frame, for Rerun) and DIR/frames.png (a contact
 sheet of annotated frames). See tools/eval_vision.py for the walk and the ground truth.
 """
 from __future__ import annotations
@@ -42,10 +43,32 @@ def run(args) -> int:
     errors_figure(rec, out / "errors.png", title=f"{cfg.scenes} scenes x {cfg.frames} frames, "
                   f"preset {cfg.preset}, seed {cfg.seed}, {cfg.width}x{cfg.height}")
     wio.write_bytes(out / "frames.png", _png(frames_sheet(rec.sheet_items())))
+    record(out / "run.rrd", cfg, rec)
     wio.write_json(out / "vision.json", report)
     print(format_table(report))
-    print(f"wrote {out / 'vision.json'}, {out / 'errors.png'}, {out / 'frames.png'}")
+    print(f"wrote {out / 'vision.json'}, {out / 'errors.png'}, {out / 'frames.png'}, {out / 'run.rrd'}")
     return 0
+
+
+QUANTITIES = {"litter": ("distance_m", "angle_rad"), "obstacle": ("distance_m", "angle_rad"),
+              "walkway": ("offset_m", "heading_rad")}
+
+
+def record(path, cfg, rec) -> None:
+    """run.rrd: the config and, per routine, estimate and ground truth of both state
+    quantities over the frame index (timeline ``step``; NaN where not seen / absent)."""
+    from tools.rerun_sink import RerunSink  # noqa: PLC0415  (rerun only when recording)
+
+    with RerunSink(path, application_id="walter_eval_vision", blueprint=None) as sink:
+        sink.log_config(cfg)
+        for name, (q0, q1) in QUANTITIES.items():
+            est = np.where(rec.seen[name][:, None], rec.est[name], np.nan)
+            truth = rec.truth[name]
+            frames = np.arange(len(est))
+            sink.log_curves(f"vision/{name}", "step", frames, {
+                f"estimate/{q0}": est[:, 0], f"estimate/{q1}": est[:, 1],
+                f"truth/{q0}": truth[:, 0], f"truth/{q1}": truth[:, 1],
+                "seen": rec.seen[name].astype(float)})
 
 
 def _fmt(x, spec: str = ".3f") -> str:

@@ -126,3 +126,17 @@ def test_bench_vision_prints_ratios_to_the_render():
     assert all(r > 0 for r in ratios)
     bad = walter("bench", "vision", "--frames", "0")
     assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1
+
+
+def test_recording_holds_estimates_and_truth_per_frame(tiny_run):
+    res, out = tiny_run
+    assert res.returncode == 0, res.stderr
+    from tools.rrd_read import read_rrd
+    rec = read_rrd(out / "run.rrd")
+    rep = json.loads((out / "vision.json").read_text())
+    for name in ("litter", "obstacle", "walkway"):
+        frames, seen = rec.scalars(f"vision/{name}/seen", timeline="step")
+        assert len(frames) == rep[name]["n"] + rep[name].get("n_absent", 0)
+        _, est = rec.scalars(f"vision/{name}/estimate/" + ("offset_m" if name == "walkway" else "distance_m"),
+                             timeline="step")
+        assert np.isfinite(est[seen > 0]).all() and np.isnan(est[seen == 0]).all()
