@@ -42,6 +42,22 @@ def check_intrinsics(intrinsics: Mapping, image_shape: tuple) -> None:
                          f"must match the image (H, W) = {tuple(image_shape[:2])}")
 
 
+def prepare_frame(rgb, intrinsics: Mapping, cam_position, cam_rot, hsv=None):
+    """Validate one routine input; returns (rgb, position (3,), rotation (3, 3), hsv).
+
+    rgb must be (H, W, 3) uint8 and match ``intrinsics``; ``hsv`` (OpenCV HSV of rgb) is
+    computed unless given, so several routines on one frame can share it.
+    """
+    rgb = np.asarray(rgb)
+    if rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.dtype != np.uint8:
+        raise ValueError(f"rgb shape {rgb.shape} dtype {rgb.dtype}: must be (H, W, 3) uint8")
+    check_intrinsics(intrinsics, rgb.shape)
+    if hsv is None:
+        import cv2  # noqa: PLC0415  (the geometry above stays numpy-only)
+        hsv = cv2.cvtColor(rgb, cv2.COLOR_RGB2HSV)
+    return rgb, np.asarray(cam_position, float), np.asarray(cam_rot, float), hsv
+
+
 def camera_rotation(*, pitch_deg: float, yaw_deg: float = 0.0, roll_deg: float = 0.0) -> np.ndarray:
     """Ground-from-camera rotation (3, 3) of a camera yawed left, pitched down, rolled.
 

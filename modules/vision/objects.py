@@ -28,8 +28,8 @@ from collections.abc import Mapping
 import cv2
 import numpy as np
 
-from modules.vision.camera import (backproject, backproject_jacobian, check_intrinsics,
-                                   ground_range, pixel_rays, polar_from_xy)
+from modules.vision.camera import (backproject, backproject_jacobian, ground_range, pixel_rays,
+                                   polar_from_xy, prepare_frame)
 from modules.vision.measurement import Measurement
 
 
@@ -160,13 +160,7 @@ class ObjectRoutine:
 
         nearest_only: measure only the candidates for the nearest blob (see measure).
         """
-        rgb = np.asarray(rgb)
-        if rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.dtype != np.uint8:
-            raise ValueError(f"rgb shape {rgb.shape} dtype {rgb.dtype}: must be (H, W, 3) uint8")
-        check_intrinsics(intrinsics, rgb.shape)
-        pos, rot = np.asarray(cam_position, float), np.asarray(cam_rot, float)
-        if hsv is None:
-            hsv = cv2.cvtColor(rgb, cv2.COLOR_RGB2HSV)
+        rgb, pos, rot, hsv = prepare_frame(rgb, intrinsics, cam_position, cam_rot, hsv)
         mask = self.mask(hsv, ground_range(intrinsics, pos, rot) < self.config.max_range_m)
         n, labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
         ks = np.arange(1, n)[stats[1:, cv2.CC_STAT_AREA] >= self.config.min_area_px]

@@ -28,7 +28,7 @@ from collections.abc import Mapping
 import cv2
 import numpy as np
 
-from modules.vision.camera import backproject, backproject_jacobian, check_intrinsics, project
+from modules.vision.camera import backproject, backproject_jacobian, prepare_frame, project
 from modules.vision.measurement import Measurement
 
 
@@ -136,13 +136,7 @@ class WalkwayRoutine:
         rgb: (H, W, 3) uint8; intrinsics dict; cam_position (3,) m and cam_rot (3, 3)
         ground-from-camera; heading_prior_rad picks the walkway direction branch.
         """
-        rgb = np.asarray(rgb)
-        if rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.dtype != np.uint8:
-            raise ValueError(f"rgb shape {rgb.shape} dtype {rgb.dtype}: must be (H, W, 3) uint8")
-        check_intrinsics(intrinsics, rgb.shape)
-        pos, rot = np.asarray(cam_position, float), np.asarray(cam_rot, float)
-        if hsv is None:
-            hsv = cv2.cvtColor(rgb, cv2.COLOR_RGB2HSV)
+        rgb, pos, rot, hsv = prepare_frame(rgb, intrinsics, cam_position, cam_rot, hsv)
         uv, side = edge_points(*self.masks(hsv))
         c = self.config
         if len(uv) < c.min_edge_points:
