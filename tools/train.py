@@ -32,8 +32,10 @@ from tools.train_episode import EpisodeRunner
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
-class TrainConfig:
-    """Options of ``walter train``."""
+class TrainConfig(AgentConfig):
+    """Options of ``walter train``: the agent's learning parameters (``AgentConfig``:
+    learner, alpha, gamma, temperature schedule, initial values, episode_steps,
+    active_counts) plus the run's."""
 
     episodes: int = 50
     """episodes to run (the paper: 1000); each has 325 decision steps of 300 ms. The default
@@ -45,30 +47,12 @@ class TrainConfig:
     """gaze scheduler choosing the one module that looks each step (Eq. 11)"""
     rewards: str = "litter=4,obstacle=1,walkway=0.8"
     """true module rewards: litter per object, obstacle per step without a hit, walkway per step on it"""
-    learner: str = "beta=0.1"
-    """credit rule: beta=<float> (Eq. 15), variance (Eq. 18), oracle, naive"""
     policy: Literal["softmax", "random"] = "softmax"
     """softmax over summed Q (Eq. 9), or uniformly random headings (a baseline; still learns)"""
     seed: int = 0
     """seed of the whole run (scenes, activation, noise, initial tables)"""
     scene: str = "default"
     """scene preset name or TOML path (default = the paper's sidewalk)"""
-    episode_steps: int = 325
-    """decision steps per episode (Δ; the paper: 325)"""
-    alpha: float = 0.1
-    """SARSA learning rate α (Eq. 16)"""
-    gamma: float = 0.9
-    """discount factor γ (Eq. 17)"""
-    tau_start: float = 0.5
-    """softmax temperature at episode 0"""
-    tau_end: float = 0.05
-    """temperature approached late in learning"""
-    tau_decay_episodes: float = 100.0
-    """e-folding time of the temperature, episodes: τ = τ_end + (τ_start − τ_end) e^(−episode/decay)"""
-    init_low: float = 0.0
-    """lower end of the uniform random initial Q and r̂"""
-    init_high: float = 1.0
-    """upper end of the uniform random initial Q and r̂"""
     checkpoint_every: int = 5
     """write checkpoint.npz every this many episodes (and at the end / on Ctrl-C)"""
     record_every: int = 10
@@ -78,6 +62,7 @@ class TrainConfig:
     """in recorded episodes, keep every this-many-th egocentric image"""
 
     def __post_init__(self) -> None:
+        super().__post_init__()
         for name in ("episodes", "episode_steps", "checkpoint_every", "image_every"):
             if int(getattr(self, name)) < 1:
                 raise ValueError(f"{name}={getattr(self, name)!r}: must be an integer >= 1")
@@ -99,10 +84,7 @@ class TrainConfig:
 
     @property
     def agent(self) -> AgentConfig:
-        return AgentConfig(learner=self.learner, alpha=self.alpha, gamma=self.gamma,
-                           tau_start=self.tau_start, tau_end=self.tau_end,
-                           tau_decay_episodes=self.tau_decay_episodes, init_low=self.init_low,
-                           init_high=self.init_high, episode_steps=self.episode_steps)
+        return AgentConfig(**{f.name: getattr(self, f.name) for f in dataclasses.fields(AgentConfig)})
 
 
 @contextlib.contextmanager
