@@ -99,6 +99,7 @@ class WalkwayTask(composer.Task):
         self._rng = np.random.default_rng(0)
         self._ego = None
         self._reset_counters()
+        self._truth_cache = None
         self._task_observables = self._make_observables()
 
     @staticmethod
@@ -175,6 +176,15 @@ class WalkwayTask(composer.Task):
         """
         layout = self._arena.layout
         xy, heading = self._avatar.xy(physics), self._avatar.heading_rad(physics)
+        # the three observables ask for it once each per step: compute it once per state
+        key = (id(layout), xy.tobytes(), float(heading), self._litter_present.tobytes())
+        if self._truth_cache is not None and self._truth_cache[0] == key:
+            return {k: v.copy() for k, v in self._truth_cache[1].items()}
+        truth = self._compute_truth(layout, xy, heading)
+        self._truth_cache = (key, truth)
+        return {k: v.copy() for k, v in truth.items()}
+
+    def _compute_truth(self, layout, xy, heading) -> dict[str, np.ndarray]:
         lit = layout_lib.nearest_object(xy, heading, layout.litter_xy, self._litter_present)
         obs = layout_lib.nearest_object(xy, heading, layout.obstacle_xy)
         return {"nearest_litter": np.array(lit[:2]), "nearest_obstacle": np.array(obs[:2]),
