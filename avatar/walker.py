@@ -18,6 +18,7 @@ import math
 
 import mujoco
 import numpy as np
+from dm_control import mjcf
 from dm_control.locomotion.walkers import cmu_humanoid
 
 from avatar import gait
@@ -95,6 +96,15 @@ def _quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return out
 
 
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a × b of two 3-vectors (numpy's formula; np.cross costs ~20 µs a call)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2],
+                     a[0] * b[1] - a[1] * b[0]])
+
+
+_UP = np.array([0.0, 0.0, 1.0])
+
+
 def camera_rotation(forward_world: np.ndarray) -> np.ndarray:
     """(3, 3) world-from-camera rotation of a camera looking along ``forward_world``.
 
@@ -102,12 +112,30 @@ def camera_rotation(forward_world: np.ndarray) -> np.ndarray:
     """
     f = np.asarray(forward_world, dtype=np.float64)
     f = f / np.linalg.norm(f)
-    right = np.cross(f, [0.0, 0.0, 1.0])
+    right = _cross(f, _UP)
     if np.linalg.norm(right) < 1e-6:  # looking straight up/down: any horizontal right
         right = np.array([0.0, -1.0, 0.0])
     right /= np.linalg.norm(right)
-    up = np.cross(right, f)
+    up = _cross(right, f)
     return np.stack([right, up, -f], axis=1)
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class _Addresses:
+    """MuJoCo array addresses of the walker in one compiled model (``physics.bind`` is
+    slow; ``apply_pose`` runs several times per decision step)."""
+
+    model: object          # the MjModel these belong to (held, so identity is safe)
+    joint_qpos: np.ndarray  # (n,) qpos address of each walker joint, Avatar._joints order
+    joint_dof: np.ndarray
+    free_qpos: int         # the attachment frame's free joint
+    free_dof: int
+    head_ry: int           # qpos addresses of the head joints
+    head_rx: int
+    head_body: int
+    camera: int
+    root_body: int
+    foot_geoms: np.ndarray
 
 
 class Avatar:
@@ -130,6 +158,34 @@ class Avatar:
         self._phase = 0.0
         self._amplitude = 0.0
         self._gaze_target: np.ndarray | None = None
+        self._addr: _Addresses | None = None
+
+    def _addresses(self, physics) -> _Addresses:
+        """The walker's addresses in ``physics``' model, recomputed after a recompile."""
+        model = physics.model.ptr
+        if self._addr is not None and self._addr.model is model:
+            return self._addr
+        ids = np.atleast_1d(physics.bind(self._joints).element_id)
+        if not np.isin(physics.model.jnt_type[ids], (mujoco.mjtJoint.mjJNT_HINGE,
+                                                      mujoco.mjtJoint.mjJNT_SLIDE)).all():
+            raise ValueError("walker joints must be hinge or slide joints (one qpos each)")
+        free = mjcf.get_frame_freejoint(self.walker.mjcf_model)
+        if free is None:
+            raise ValueError("the walker must be attached to the arena with a free joint")
+        free_id = int(physics.bind(free).element_id)
+        head_id = {k: int(physics.bind(j).element_id) for k, j in self._head_joints.items()}
+        self._addr = _Addresses(
+            model=model, joint_qpos=physics.model.jnt_qposadr[ids].copy(),
+            joint_dof=physics.model.jnt_dofadr[ids].copy(),
+            free_qpos=int(physics.model.jnt_qposadr[free_id]),
+            free_dof=int(physics.model.jnt_dofadr[free_id]),
+            head_ry=int(physics.model.jnt_qposadr[head_id["headry"]]),
+            head_rx=int(physics.model.jnt_qposadr[head_id["headrx"]]),
+            head_body=int(physics.bind(self.walker.egocentric_camera.parent).element_id),
+            camera=int(physics.bind(self.walker.egocentric_camera).element_id),
+            root_body=int(physics.bind(self.walker.root_body).element_id),
+            foot_geoms=np.atleast_1d(physics.bind(self._foot_geoms).element_id).copy())
+        return self._addr
 
     @property
     def body_radius_m(self) -> float:
@@ -187,46 +243,54 @@ class Avatar:
         ``physics.forward()``.
         """
         model, data = physics.model.ptr, physics.data.ptr
+        a = self._addresses(physics)
         qpos = np.zeros(len(self._joints))
         qpos[self._gait_index] = gait.joint_vector(self._phase, self._amplitude)
-        joints = physics.bind(self._joints)
-        joints.qpos = qpos
-        joints.qvel = 0.0
+        data.qpos[a.joint_qpos] = qpos
+        data.qvel[a.joint_dof] = 0.0
         quat = _quat_mul(_yaw_quat(self._heading_rad), UPRIGHT_QUAT)
+        quat /= np.linalg.norm(quat)
         # A fixed first guess keeps apply_pose idempotent (head angles use the eye height).
         position = np.array([self._xy[0], self._xy[1], _ROOT_Z_GUESS_M])
-        self.walker.set_pose(physics, position=position, quaternion=quat)
-        self.walker.set_velocity(physics, velocity=np.zeros(3), angular_velocity=np.zeros(3))
+        data.qpos[a.free_qpos:a.free_qpos + 3] = position
+        data.qpos[a.free_qpos + 3:a.free_qpos + 7] = quat
+        data.qvel[a.free_dof:a.free_dof + 6] = 0.0
+        # mj_camlight after mj_kinematics: head_xyz reads the eye camera's position
         mujoco.mj_kinematics(model, data)  # eye position (approximate height) for the head
+        mujoco.mj_camlight(model, data)
         self._set_head_joints(physics, self._gaze_direction(physics))
         mujoco.mj_kinematics(model, data)
         position[2] -= self._lowest_foot_z(physics)
-        self.walker.set_pose(physics, position=position, quaternion=quat)
+        data.qpos[a.free_qpos:a.free_qpos + 3] = position
         mujoco.mj_kinematics(model, data)
+        mujoco.mj_camlight(model, data)
         self._aim_camera(physics, self._gaze_direction(physics))
-        physics.forward()
+        mujoco.mj_forward(model, data)
 
     def _lowest_foot_z(self, physics) -> float:
         """Lowest world z of the foot and toe geoms (capsules/spheres), metres."""
-        geoms = physics.bind(self._foot_geoms)
-        z = geoms.xpos[:, 2]
-        axis_z = np.abs(geoms.xmat[:, 8])  # z component of each geom's local z axis
-        half_length = np.where(geoms.type == mujoco.mjtGeom.mjGEOM_CAPSULE, geoms.size[:, 1], 0.0)
-        return float(np.min(z - axis_z * half_length - geoms.size[:, 0]))
+        ids = self._addresses(physics).foot_geoms
+        model, data = physics.model.ptr, physics.data.ptr
+        z = data.geom_xpos[ids, 2]
+        axis_z = np.abs(data.geom_xmat[ids, 8])  # z component of each geom's local z axis
+        size = model.geom_size[ids]
+        half_length = np.where(model.geom_type[ids] == mujoco.mjtGeom.mjGEOM_CAPSULE,
+                               size[:, 1], 0.0)
+        return float(np.min(z - axis_z * half_length - size[:, 0]))
 
     # --- queries ---------------------------------------------------------------------
     def xy(self, physics) -> np.ndarray:
         """(2,) float64 world ground position of the root (pelvis projected to z = 0)."""
-        return physics.bind(self.walker.root_body).xpos[:2].copy()
+        return physics.data.ptr.xpos[self._addresses(physics).root_body, :2].copy()
 
     def heading_rad(self, physics) -> float:
         """World yaw of the walking direction (root local +z), 0 = +x, CCW positive."""
-        rot = physics.bind(self.walker.root_body).xmat.reshape(3, 3)
-        return math.atan2(rot[1, 2], rot[0, 2])
+        rot = physics.data.ptr.xmat[self._addresses(physics).root_body]
+        return math.atan2(rot[5], rot[2])
 
     def head_xyz(self, physics) -> np.ndarray:
         """(3,) float64 world position of the egocentric camera, metres."""
-        return physics.bind(self.walker.egocentric_camera).xpos.copy()
+        return physics.data.ptr.cam_xpos[self._addresses(physics).camera].copy()
 
     def geom_ids(self, physics) -> np.ndarray:
         """(n,) int array of the MuJoCo geom ids of all walker geoms."""
@@ -275,14 +339,15 @@ class Avatar:
         frac = self.config.head_follow_fraction
         yaw = wrap_angle(math.atan2(direction[1], direction[0]) - self._heading_rad)
         pitch = math.asin(float(np.clip(direction[2], -1.0, 1.0)))
-        physics.bind(self._head_joints["headry"]).qpos = np.clip(frac * yaw, -0.52, 0.52)
-        physics.bind(self._head_joints["headrx"]).qpos = np.clip(-frac * pitch, -0.34, 0.78)
+        a, qpos = self._addresses(physics), physics.data.ptr.qpos
+        qpos[a.head_ry] = np.clip(frac * yaw, -0.52, 0.52)
+        qpos[a.head_rx] = np.clip(-frac * pitch, -0.34, 0.78)
 
     def _aim_camera(self, physics, direction: np.ndarray) -> None:
         """Set the eye camera's head-relative orientation so it looks along ``direction``."""
-        head = physics.bind(self.walker.egocentric_camera.parent)
-        rot_head = head.xmat.reshape(3, 3)
+        a = self._addresses(physics)
+        rot_head = physics.data.ptr.xmat[a.head_body].reshape(3, 3)
         rot_local = rot_head.T @ camera_rotation(direction)
         quat = np.empty(4)
         mujoco.mju_mat2Quat(quat, rot_local.reshape(-1))
-        physics.bind(self.walker.egocentric_camera).quat = quat
+        physics.model.ptr.cam_quat[a.camera] = quat

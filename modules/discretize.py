@@ -19,6 +19,7 @@ heading_bin. All bins are left-closed [lo, hi). Everything is vectorised and pur
 from __future__ import annotations
 
 import dataclasses
+import functools
 
 import numpy as np
 
@@ -67,6 +68,14 @@ def _finite(x, name: str) -> np.ndarray:
     return x
 
 
+@functools.lru_cache(maxsize=64)
+def _cached(edges_fn, config) -> np.ndarray:
+    """``edges_fn(config)`` computed once per (frozen, hashable) config, read-only."""
+    edges = edges_fn(config)
+    edges.setflags(write=False)
+    return edges
+
+
 def _bin(x: np.ndarray, edges: np.ndarray) -> np.ndarray:
     """Left-closed bin index of x in edges (n+1,), clamped to 0..n-1."""
     return np.clip(np.searchsorted(edges, x, side="right") - 1, 0, len(edges) - 2)
@@ -98,13 +107,13 @@ def distance_bin(distance_m, config: ObjectBinsConfig = ObjectBinsConfig()) -> n
     d = _finite(distance_m, "distance_m")
     if (d < 0).any():
         raise ValueError(f"distance_m min {d.min()}: must be >= 0")
-    return _bin(d, distance_edges(config))
+    return _bin(d, _cached(distance_edges, config))
 
 
 def angle_bin(angle_rad, config: ObjectBinsConfig = ObjectBinsConfig()) -> np.ndarray:
     """Angle bin (int); outside the field of view clamped to bin 0 (right) / n-1 (left)."""
     a = wrap_angle(_finite(angle_rad, "angle_rad"))
-    return _bin(a, angle_edges(config))
+    return _bin(a, _cached(angle_edges, config))
 
 
 def object_state(distance_m, angle_rad, config: ObjectBinsConfig = ObjectBinsConfig()) -> np.ndarray:
@@ -124,13 +133,13 @@ def heading_edges(config: WalkwayBinsConfig = WalkwayBinsConfig()) -> np.ndarray
 
 def offset_bin(offset_m, config: WalkwayBinsConfig = WalkwayBinsConfig()) -> np.ndarray:
     """Offset bin (int), clamped to 0 .. n_bins-1 outside [-offset_max_m, offset_max_m]."""
-    return _bin(_finite(offset_m, "offset_m"), offset_edges(config))
+    return _bin(_finite(offset_m, "offset_m"), _cached(offset_edges, config))
 
 
 def heading_bin(heading_rad, config: WalkwayBinsConfig = WalkwayBinsConfig()) -> np.ndarray:
     """Heading bin (int) of any angle (wrapped; +pi and -pi share bin 0)."""
     h = wrap_angle(_finite(heading_rad, "heading_rad"))
-    return _bin(h, heading_edges(config))
+    return _bin(h, _cached(heading_edges, config))
 
 
 def walkway_state(offset_m, heading_rad, config: WalkwayBinsConfig = WalkwayBinsConfig()) -> np.ndarray:
