@@ -1,9 +1,10 @@
 """The modular walkway agent: three SARSA modules learning from one global reward.
 
 Modules ``litter``, ``obstacle`` and ``walkway`` each own a Q table and a reward-estimate
-table r̂, both (441 states × 5 actions), initialised with random values drawn uniformly
-from ``[init_low, init_high]`` (the paper: "starting from random values"; default
-U(0, 1)). Per step (DESIGN.md, steps 5, 8, 9):
+table r̂, both (441 states × 5 actions), initialised with random values (the paper:
+"starting from random values"): r̂ uniform in ``[init_low, init_high]`` (default U(0, 1)),
+Q the same divided by (1 − γ) (``q_init_scale="value"``, the discounted scale of such
+rewards; ``"reward"`` draws Q like r̂). Per step (DESIGN.md, steps 5, 8, 9):
 
 * act: softmax over Σ_{i active} Q_i(s_i, ·) (Eqs. 8–9) at temperature τ(episode)
   (``TemperatureSchedule``: τ_end + (τ_start − τ_end) · exp(−episode / decay));
@@ -22,6 +23,7 @@ Tables are float64 arrays indexed ``[module, state, action]`` in the order of
 from __future__ import annotations
 
 import dataclasses
+from typing import Literal
 
 import numpy as np
 
@@ -55,6 +57,10 @@ class AgentConfig:
     """lower end of the uniform random initial Q and r̂ values"""
     init_high: float = 1.0
     """upper end of the uniform random initial Q and r̂ values"""
+    q_init_scale: Literal["reward", "value"] = "value"
+    """initial Q: "value" = U(init_low, init_high) / (1 − γ), the discounted value of
+    random rewards on the scale of r̂'s; "reward" = U(init_low, init_high) like r̂ (far
+    below the true values, so the actions tried first keep looking best)"""
     episode_steps: int = 325
     """Δ: decision steps per episode (the activation protocol's period)"""
     active_counts: tuple[int, ...] = (2, 3)
@@ -71,6 +77,8 @@ class AgentConfig:
                 and self.init_low <= self.init_high):
             raise ValueError(f"init_low={self.init_low!r}, init_high={self.init_high!r}: "
                              "must be finite with init_low <= init_high")
+        if self.q_init_scale not in ("reward", "value"):
+            raise ValueError(f"q_init_scale={self.q_init_scale!r}: must be reward or value")
         self.protocol
 
     @property
@@ -97,6 +105,8 @@ class ModularAgent:
         self.modules = MODULES
         shape = (len(MODULES), N_STATES, N_ACTIONS)
         self.q = rng.uniform(config.init_low, config.init_high, shape)
+        if config.q_init_scale == "value":
+            self.q /= 1.0 - config.gamma
         self.r_hat = rng.uniform(config.init_low, config.init_high, shape)
         self.q_init, self.r_hat_init = self.q.copy(), self.r_hat.copy()
         self.protocol = config.protocol

@@ -13,9 +13,16 @@ def make(learner="beta=0.1", seed=0, **kw):
 def test_random_initial_tables_in_documented_range_and_seeded():
     a, b = make(init_low=-0.5, init_high=2.0), make(init_low=-0.5, init_high=2.0)
     assert a.q.shape == a.r_hat.shape == (3, N_STATES, N_ACTIONS)
-    assert a.q.min() >= -0.5 and a.q.max() <= 2.0 and a.q.std() > 0.5
+    assert a.r_hat.min() >= -0.5 and a.r_hat.max() <= 2.0 and a.r_hat.std() > 0.5
+    # default q_init_scale="value": Q = U(init_low, init_high) / (1 - gamma), gamma = 0.9
+    assert a.q.min() >= -5.0 and a.q.max() <= 20.0 and a.q.std() > 5.0
     np.testing.assert_array_equal(a.q, b.q)
     assert not np.array_equal(a.q, make(seed=1).q)
+    c = make(init_low=-0.5, init_high=2.0, q_init_scale="reward", gamma=0.5)
+    assert c.q.min() >= -0.5 and c.q.max() <= 2.0
+    np.testing.assert_allclose(make(gamma=0.5).q, 2.0 * make(q_init_scale="reward").q)
+    with pytest.raises(ValueError, match="q_init_scale"):
+        AgentConfig(q_init_scale="huge")
 
 
 def test_protocol_switches_on_two_or_three_modules_uniformly():
