@@ -117,26 +117,33 @@ def fig9(agent: ModularAgent, path) -> None:
 
 def _series(rows, key, module=None):
     """(episodes, values) of ``key`` over the episodes where ``module`` was active."""
-    pick = [r for r in rows if module is None or module in r["active"]]
+    pick = [r for r in rows if (module is None or module in r["active"])
+            and r.get(key) is not None]
     return (np.array([r["episode"] + 1 for r in pick]),
             np.array([float(r[key]) for r in pick], float))
 
 
 def learning(rows: list[dict], configured: dict[str, float], path) -> None:
     """Per-episode metrics with moving averages (window ~ n/20)."""
-    fig, axes = plt.subplots(2, 3, figsize=(15, 8), layout="constrained")
+    fig, axes = plt.subplots(2, 4, figsize=(19, 8), layout="constrained")
     window = max(1, len(rows) // 20)
     panels = [("return_G", None, "return G per episode (active modules)"),
               ("litter_collected", "litter", "litter collected (litter active)"),
               ("obstacle_hit_steps", "obstacle", "steps hitting an obstacle (obstacle active)"),
-              ("on_walkway_fraction", "walkway", "fraction of steps on the walkway (walkway active)")]
-    for ax, (key, module, title) in zip(axes.flat, panels):
+              ("on_walkway_fraction", "walkway", "fraction of steps on the walkway (walkway active)"),
+              ("obstacle_hit_fraction", "obstacle",
+               "obstacles hit / obstacles passed within 1 m (obstacle active)")]
+    metric_axes = list(axes[0]) + [axes[1, 0]]
+    for ax, (key, module, title) in zip(metric_axes, panels):
         x, y = _series(rows, key, module)
         if len(x):
             ax.plot(x, y, ".", color="0.6", ms=3)
             ax.plot(x, moving_average(y, window), color="C0", lw=1.8,
                     label=f"{window}-episode moving average")
             ax.legend(fontsize=8)
+        else:
+            ax.text(0.5, 0.5, "no episodes with data", ha="center", va="center",
+                    transform=ax.transAxes, color="0.4")
         ax.set_title(title, fontsize=10)
     ep = np.array([r["episode"] + 1 for r in rows])
     for k, m in enumerate(MODULES):
@@ -148,6 +155,10 @@ def learning(rows: list[dict], configured: dict[str, float], path) -> None:
     axes[1, 1].set_title("normalised RMS error of r̂", fontsize=10)
     axes[1, 1].set_ylim(bottom=0)
     axes[1, 2].set_title("mean r̂ per payment on paid pairs (dashed: true)", fontsize=10)
+    tau = np.array([r.get("tau", np.nan) for r in rows], float)
+    axes[1, 3].plot(ep, tau, color="C3")
+    axes[1, 3].set_title("softmax temperature τ (Eq. 9)", fontsize=10)
+    axes[1, 3].set_ylim(bottom=0)
     for ax in axes.flat:
         ax.set_xlabel("episode")
         ax.grid(alpha=0.3)

@@ -70,7 +70,7 @@ class EpisodeRunner:
 
     def _make_ego(self) -> None:
         from avatar.camera import EgoCamera, apply_fast_render_settings  # noqa: PLC0415
-        from tools.train_render import make_render_fn  # noqa: PLC0415
+        from tools.gaze_render import make_render_fn  # noqa: PLC0415
 
         self._close_ego()
         apply_fast_render_settings(self.env.physics.model)
@@ -102,7 +102,7 @@ class EpisodeRunner:
         log = self.sink is not None and self.sink.records(episode)
         if log:
             self.sink.begin_episode(self, episode)
-        stats = _EpisodeStats(self.agent.active, self.task.arena.layout.start_xy)
+        stats = _EpisodeStats(self.agent.active, self.task.arena.layout)
         ps, states, action = self._perceive(perception, truth, agent_rng)
         for t in range(self.cfg.episode_steps):
             timestep = self.env.step(np.int64(action))
@@ -129,12 +129,21 @@ class EpisodeRunner:
         return row
 
 
+NEAR_M = 1.0
+"""An obstacle whose centre comes within this distance of the avatar's path is "passed near"
+(a hit needs < body radius + object radius = 0.45 m): the exposure that obstacle hits are
+normalised by, so that walkers that stay among the obstacles and walkers that leave them
+can be compared."""
+
+
 class _EpisodeStats:
     """Per-episode behaviour metrics (evaluation only)."""
 
-    def __init__(self, active, start_xy) -> None:
+    def __init__(self, active, layout) -> None:
         self.active = tuple(active)
-        self.start_xy = np.asarray(start_xy, float).copy()
+        self.start_xy = np.asarray(layout.start_xy, float).copy()
+        self.obstacle_xy = np.asarray(layout.obstacle_xy, float).reshape(-1, 2)
+        self.obstacle_min_m = np.full(len(self.obstacle_xy), np.inf)
         self.G = 0.0
         self.litter = 0
         self.obstacle_steps = 0
@@ -151,6 +160,9 @@ class _EpisodeStats:
         self.obstacle_steps += bool(hits["obstacle"])
         self.obstacles_hit.update(hits["obstacle"])
         path = task.last_step_info.path_xy
+        if len(self.obstacle_xy):
+            d = np.linalg.norm(path[:, None, :] - self.obstacle_xy[None], axis=2).min(axis=0)
+            np.minimum(self.obstacle_min_m, d, out=self.obstacle_min_m)
         self.path_m += float(np.linalg.norm(path[-1] - path[0]))
         self.on_walkway += bool(task.arena.layout.on_walkway(path[-1]))
         self.steps += 1
@@ -159,10 +171,13 @@ class _EpisodeStats:
 
     def row(self, episode: int, agent, task) -> dict:
         end_xy = task.last_step_info.path_xy[-1]
+        near = int((self.obstacle_min_m < NEAR_M).sum())
         return {
             "episode": episode, "active": list(self.active), "return_G": self.G,
             "litter_collected": self.litter, "obstacle_hit_steps": self.obstacle_steps,
             "obstacles_hit": len(self.obstacles_hit),
+            "obstacles_passed_near": near,
+            "obstacle_hit_fraction": len(self.obstacles_hit) / near if near else None,
             "on_walkway_fraction": self.on_walkway / max(self.steps, 1),
             "distance_walked_m": self.path_m,
             "net_displacement_m": float(np.linalg.norm(end_xy - self.start_xy)),
