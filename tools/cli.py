@@ -21,6 +21,7 @@ COMMANDS: dict[str, str] = {
     "replay": "tools.cmd_replay",
     "train": "tools.cmd_train",
     "eval-gaze": "tools.cmd_eval_gaze",
+    "compare": "tools.cmd_compare",
 }
 
 
