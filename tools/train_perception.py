@@ -1,14 +1,13 @@
 """Perception for the training loop: ``modules.perception.Perception`` or a stand-in.
 
 The stand-in (``GroundTruthPerception``) discretises the task's ground truth directly —
-privileged, noiseless, no gaze — and has the same methods as the gaze helper's
-``Perception`` (issue 5), so the loop does not care which one it drives.
+privileged, noiseless, no gaze — and has the same methods as ``modules.perception.Perception``,
+so the loop does not care which one it drives.
 ``make_perception`` returns the stand-in for ``--perception truth``.
 """
 from __future__ import annotations
 
 import dataclasses
-import importlib.util
 
 import numpy as np
 
@@ -69,11 +68,6 @@ class GroundTruthPerception:
         return {m: (v.copy(), np.zeros((2, 2))) for m, v in self._truth.items()}
 
 
-def have_perception() -> bool:
-    """Whether the gaze helper's ``modules.perception`` is importable."""
-    return importlib.util.find_spec("modules.perception") is not None
-
-
 def make_perception(mode: str, gaze: str, rng: np.random.Generator):
     """The perception of one episode for ``mode``.
 
@@ -82,9 +76,6 @@ def make_perception(mode: str, gaze: str, rng: np.random.Generator):
     """
     if mode == "truth":
         return GroundTruthPerception()
-    if not have_perception():
-        raise ValueError(f"perception={mode!r}: needs modules/perception.py (issue 5); "
-                         "use --perception truth")
     from modules.perception import Perception, PerceptionConfig  # noqa: PLC0415
 
     return Perception(PerceptionConfig(mode=mode, gaze=gaze), rng=rng)

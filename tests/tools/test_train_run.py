@@ -6,7 +6,6 @@ import pytest
 
 from tools import cli
 from tools.train import TrainConfig, train
-from tools.train_perception import have_perception
 
 SHORT = dict(scene="small", episode_steps=30, perception="privileged", checkpoint_every=1,
              record_every=2, seed=3)
@@ -116,30 +115,35 @@ def test_bad_rewards_one_line_error_nothing_written(tmp_path, capsys, text):
 
 @pytest.mark.slow
 def test_other_reward_values_are_learned(tmp_path):
-    """litter 1, obstacle 2, walkway 0.3: the world pays exactly these, and from the global
-    reward alone the obstacle estimate moves from its random start (~0.5) toward 2.
-    (Credit splits converge over hundreds of episodes; tests/modules/test_agent.py checks
-    full convergence for both reward sets on a synthetic world.)"""
+    """litter 1, obstacle 2, walkway 0.3 on a short privileged run (120 episodes x 100 steps,
+    variance-weighted credit, Eq. 18, the fastest rule): the world pays exactly these
+    values, and from the global reward alone every module's error falls, the estimates
+    take the configured order (obstacle > litter > walkway, unlike the defaults' litter >
+    obstacle > walkway), and the litter and obstacle estimates close at least half of
+    their initial gap to the configured value. (The walkway split converges slowest: it
+    is paid on nearly the same steps as the obstacle module.)"""
     from modules.agent import mean_estimate_on_paid
     rewards = {"litter": 1.0, "obstacle": 2.0, "walkway": 0.3}
-    s = train(TrainConfig(**{**SHORT, "episodes": 30, "episode_steps": 40, "record_every": 0,
-                             "checkpoint_every": 10,
-                             "rewards": "litter=1,obstacle=2,walkway=0.3"}),
+    s = train(TrainConfig(episodes=120, episode_steps=100, perception="privileged", seed=1,
+                          learner="variance", record_every=0, checkpoint_every=1000,
+                          rewards="litter=1,obstacle=2,walkway=0.3"),
               tmp_path, show_progress=False)
     t = _tables(tmp_path)
+    est = s["reward_estimates"]
     for i, m in enumerate(("litter", "obstacle", "walkway")):
-        assert s["reward_estimates"][m]["configured_reward"] == rewards[m]
+        assert est[m]["configured_reward"] == rewards[m]
         paid = t["paid"][i] > 0
-        if paid.any():   # every payment is exactly the configured value
-            np.testing.assert_allclose(t["true_sum"][i][paid] / t["paid"][i][paid], rewards[m])
-    i = 1
-    start = mean_estimate_on_paid(t["r_hat_init"][i], t["visits"][i], t["paid"][i])
-    final = s["reward_estimates"]["obstacle"]["mean_estimate_on_paid"]
-    assert final - start > 0.2 * (2.0 - start), (start, final)
+        assert paid.any()   # every payment is exactly the configured value
+        np.testing.assert_allclose(t["true_sum"][i][paid] / t["paid"][i][paid], rewards[m])
+        assert est[m]["normalised_rms_error"] < 0.8 * est[m]["normalised_rms_error_initial"], m
+    mean = {m: est[m]["mean_estimate_on_paid"] for m in rewards}
+    assert mean["obstacle"] > mean["litter"] > mean["walkway"], mean
+    for i, m in ((0, "litter"), (1, "obstacle")):
+        start = mean_estimate_on_paid(t["r_hat_init"][i], t["visits"][i], t["paid"][i])
+        assert abs(mean[m] - rewards[m]) < 0.5 * abs(start - rewards[m]), (m, start, mean[m])
 
 
 @pytest.mark.render
-@pytest.mark.skipif(not have_perception(), reason="needs modules/perception.py (issue 5)")
 def test_short_rendered_run_end_to_end(tmp_path):
     s = train(TrainConfig(**{**SHORT, "perception": "rendered", "episodes": 2,
                              "episode_steps": 12, "record_every": 1, "image_every": 3}),
