@@ -37,9 +37,10 @@ class TrainConfig(AgentConfig):
     learner, alpha, gamma, temperature schedule, initial values, episode_steps,
     active_counts) plus the run's."""
 
-    episodes: int = 50
+    episodes: int = 150
     """episodes to run (the paper: 1000); each has 325 decision steps of 300 ms. The default
-    takes ~3 minutes rendered on a free core (~3.3 s per episode)"""
+    takes ~8 minutes rendered on a free core (~3.2 s per episode) and ends as the behaviour
+    starts to improve (estimates improve from the first episodes)"""
     perception: Literal["rendered", "privileged", "truth"] = "rendered"
     """rendered: pixels, visual routines, trackers, gaze; privileged: noisy ground truth
     measurements, trackers, gaze (fast); truth: noiseless discretised ground truth, no gaze"""

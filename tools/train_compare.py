@@ -10,6 +10,9 @@ episodes where the task's module was active:
   = Σ obstacles hit / Σ obstacles passed within 1 m (``tools.train_episode.NEAR_M``), which
   compares walkers that stay among the obstacles with walkers that leave them;
 * walkway: fraction of steps on the walkway.
+
+Each value is ``{mean, ci95}`` (Student-t 95 % half-width over episodes); for the hit
+fraction the mean is the ratio of the sums and ci95 that of the per-episode fractions.
 """
 from __future__ import annotations
 
@@ -125,16 +128,19 @@ def figure(result: dict, path) -> None:
     """Bars with 95 % CIs: one panel per behaviour metric, one bar per (run, group)."""
     from tools.figures import plt, save  # noqa: PLC0415
 
-    bars = [(f"{label}\n{g}", b) for label, r in result.items() for g, b in r["groups"].items()]
-    fig, axes = plt.subplots(1, len(TASKS), figsize=(4.2 * len(TASKS), 4.2),
+    bars = [(f"{label} {g}", k, g, b) for k, (label, r) in enumerate(result.items())
+            for g, b in r["groups"].items()]
+    fig, axes = plt.subplots(1, len(TASKS), figsize=(4.2 * len(TASKS), 4.8),
                              layout="constrained")
     x = np.arange(len(bars))
+    colors = [f"C{k % 10}" for _, k, _, _ in bars]   # one colour per run, initial paler
+    alphas = [0.45 if g == "initial" else 1.0 for _, _, g, _ in bars]
     for ax, (key, module, title) in zip(axes, TASKS):
-        mean = np.array([b[key]["mean"] for _, b in bars], dtype=float)   # None -> nan
-        ci = np.array([b[key]["ci95"] for _, b in bars], dtype=float)
-        ax.bar(x, np.nan_to_num(mean), yerr=np.nan_to_num(ci), color=[f"C{i % 10}" for i in x],
-               capsize=3)
-        ax.set_xticks(x, [n for n, _ in bars], fontsize=7)
+        mean = np.array([b[key]["mean"] for *_, b in bars], dtype=float)   # None -> nan
+        ci = np.array([b[key]["ci95"] for *_, b in bars], dtype=float)
+        for xi, m, c, col, a in zip(x, np.nan_to_num(mean), np.nan_to_num(ci), colors, alphas):
+            ax.bar(xi, m, yerr=c, color=col, alpha=a, capsize=3)
+        ax.set_xticks(x, [n for n, *_ in bars], fontsize=8, rotation=50, ha="right")
         ax.set_title(f"{title}\n({module} active)", fontsize=9)
         ax.grid(axis="y", alpha=0.3)
     save(fig, path)
