@@ -240,7 +240,7 @@ class Avatar:
         Sets every walker joint (gait joints for the current phase, others 0), places the
         root at ``xy`` facing the heading with the pelvis height chosen so the lowest foot
         point is at z = 0, turns the head/eye camera to the current gaze, then
-        ``physics.forward()``.
+        ``mj_forward``.
         """
         model, data = physics.model.ptr, physics.data.ptr
         a = self._addresses(physics)
@@ -249,7 +249,7 @@ class Avatar:
         data.qpos[a.joint_qpos] = qpos
         data.qvel[a.joint_dof] = 0.0
         quat = _quat_mul(_yaw_quat(self._heading_rad), UPRIGHT_QUAT)
-        quat /= np.linalg.norm(quat)
+        quat /= np.linalg.norm(quat)  # as Entity.set_pose normalises it
         # A fixed first guess keeps apply_pose idempotent (head angles use the eye height).
         position = np.array([self._xy[0], self._xy[1], _ROOT_Z_GUESS_M])
         data.qpos[a.free_qpos:a.free_qpos + 3] = position
