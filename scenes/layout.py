@@ -209,13 +209,18 @@ def egocentric(avatar_xy: np.ndarray, heading_rad: float,
 
 
 def nearest_object(avatar_xy: np.ndarray, heading_rad: float, objects_xy: np.ndarray,
-                   present: np.ndarray | None = None) -> tuple[float, float, int]:
+                   present: np.ndarray | None = None,
+                   max_abs_angle_rad: float = math.pi) -> tuple[float, float, int]:
     """(distance_m, angle_rad, index) of the nearest present object.
 
-    ``present`` (k,) bool masks removed objects out. With no object left returns
-    (inf, 0.0, -1).
+    ``present`` (k,) bool masks removed objects out; objects whose bearing exceeds
+    ``max_abs_angle_rad`` in magnitude are ignored (pi = all, pi/2 = the half-plane
+    ahead). With no object left returns (inf, 0.0, -1).
     """
     distance, angle = egocentric(avatar_xy, heading_rad, objects_xy)
+    if max_abs_angle_rad < math.pi:
+        ahead = np.abs(angle) <= max_abs_angle_rad
+        present = ahead if present is None else ahead & np.asarray(present, dtype=bool)
     if present is not None:
         distance = np.where(np.asarray(present, dtype=bool), distance, np.inf)
     if distance.size == 0 or not np.isfinite(distance.min()):

@@ -50,6 +50,9 @@ class TaskConfig:
     """Reward for each step that intersects no obstacle (0 while intersecting)."""
     walkway_reward: float = 0.8
     """Reward for each step that ends on the walkway."""
+    object_field_deg: float = 180.0
+    """The nearest-litter / nearest-obstacle ground truth ignores objects more than this
+    many degrees off the heading (180 = all, 90 = only the half-plane ahead)."""
     ego_image: bool = False
     """Add the egocentric RGB image (observation "ego_image") — costs one render a step."""
     image_width: int = 128
@@ -66,6 +69,8 @@ class TaskConfig:
         for name in ("litter_reward", "obstacle_reward", "walkway_reward"):
             if not math.isfinite(getattr(self, name)):
                 raise ValueError(f"{name}={getattr(self, name)!r}: must be finite")
+        if not 0 < self.object_field_deg <= 180:
+            raise ValueError(f"object_field_deg={self.object_field_deg!r}: must be in (0, 180]")
         if self.image_width < 8 or self.image_height < 8:
             raise ValueError(f"image_width, image_height = {self.image_width}, "
                              f"{self.image_height}: must be >= 8")
@@ -185,8 +190,10 @@ class WalkwayTask(composer.Task):
         return {k: v.copy() for k, v in truth.items()}
 
     def _compute_truth(self, layout, xy, heading) -> dict[str, np.ndarray]:
-        lit = layout_lib.nearest_object(xy, heading, layout.litter_xy, self._litter_present)
-        obs = layout_lib.nearest_object(xy, heading, layout.obstacle_xy)
+        field = math.radians(self.config.object_field_deg)
+        lit = layout_lib.nearest_object(xy, heading, layout.litter_xy, self._litter_present,
+                                        field)
+        obs = layout_lib.nearest_object(xy, heading, layout.obstacle_xy, None, field)
         return {"nearest_litter": np.array(lit[:2]), "nearest_obstacle": np.array(obs[:2]),
                 "walkway": np.array(layout.walkway_pose(xy, heading)),
                 "on_walkway": np.array(layout.on_walkway(xy))}

@@ -52,6 +52,9 @@ class TrainConfig(AgentConfig):
     """softmax over summed Q (Eq. 9), or uniformly random headings (a baseline; still learns)"""
     seed: int = 0
     """seed of the whole run (scenes, activation, noise, initial tables)"""
+    object_field_deg: float = 180.0
+    """privileged/truth perception: the nearest litter / obstacle is sought among objects
+    at most this many degrees off the heading (180 = all; 90 = ahead only, as a camera sees)"""
     scene: str = "default"
     """scene preset name or TOML path (default = the paper's sidewalk)"""
     checkpoint_every: int = 5
@@ -74,6 +77,8 @@ class TrainConfig(AgentConfig):
                              "or truth")
         if self.gaze not in ("uncertainty", "round-robin", "random"):
             raise ValueError(f"gaze={self.gaze!r}: must be uncertainty, round-robin or random")
+        if not 0 < self.object_field_deg <= 180:
+            raise ValueError(f"object_field_deg={self.object_field_deg!r}: must be in (0, 180]")
         if self.policy not in ("softmax", "random"):
             raise ValueError(f"policy={self.policy!r}: must be softmax or random")
         self.reward_values

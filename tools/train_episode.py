@@ -31,7 +31,8 @@ class EpisodeRunner:
         self.task_config = TaskConfig(episode_steps=cfg.episode_steps,
                                       litter_reward=rewards["litter"],
                                       obstacle_reward=rewards["obstacle"],
-                                      walkway_reward=rewards["walkway"])
+                                      walkway_reward=rewards["walkway"],
+                                      object_field_deg=cfg.object_field_deg)
         self.env = make_env(cfg.scene, seed=0, task_config=self.task_config)
         self.task = self.env.task
         avatar_cfg = self.task.avatar.config

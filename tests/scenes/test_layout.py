@@ -99,3 +99,15 @@ def test_bad_config_raises_naming_field(kw):
 def test_impossible_placement_is_a_value_error():
     with pytest.raises(ValueError, match="cannot place"):
         _layout(0, length_m=10.0, litter_count=(60, 60), band_m=0.5)
+
+
+def test_nearest_object_in_a_field_of_view():
+    # behind (1 m), at 60 deg left (2 m), straight ahead (3 m); heading +x
+    objs = np.array([[-1.0, 0.0], [1.0, np.sqrt(3.0)], [3.0, 0.0]])
+    assert nearest_object(np.zeros(2), 0.0, objs)[2] == 0                      # all
+    assert nearest_object(np.zeros(2), 0.0, objs, None, np.pi / 2)[2] == 1     # ahead
+    d, a, i = nearest_object(np.zeros(2), 0.0, objs, None, np.radians(45.0))
+    assert i == 2 and d == 3.0 and a == 0.0
+    present = np.array([True, False, True])
+    assert nearest_object(np.zeros(2), 0.0, objs, present, np.pi / 2)[2] == 2
+    assert nearest_object(np.zeros(2), np.pi, objs, present, np.pi / 2)[2] == 0  # turned round

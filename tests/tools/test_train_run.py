@@ -154,3 +154,11 @@ def test_short_rendered_run_end_to_end(tmp_path):
     from tools.rrd_read import read_rrd
     assert (tmp_path / "fig8.png").stat().st_size > 10_000
     read_rrd(tmp_path / "run.rrd")
+
+
+@pytest.mark.parametrize("value", ["0", "200"])
+def test_object_field_out_of_range_one_line_error(tmp_path, capsys, value):
+    out = tmp_path / "out"
+    err = _one_line_error(capsys, ["train", "--object-field-deg", value, "--out", str(out)])
+    assert "object_field_deg" in err and "(0, 180]" in err
+    assert not out.exists()
