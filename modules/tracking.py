@@ -141,6 +141,27 @@ class _Tracker:
         """(2, 2) belief covariance."""
         return self.kf.P.copy()
 
+    _value_name = "value"
+
+    def reset(self, value: np.ndarray | None, cov: np.ndarray | None) -> None:
+        """Start from ``value`` (2,) in state coordinates with ``cov`` (2, 2) (1e-4 I if
+        None), or lost (the prior) if ``value`` is None."""
+        self.reacquisitions = 0
+        if value is None:
+            self.mark_lost()
+            return
+        value = np.asarray(value, float)
+        if value.shape != (2,) or not np.all(np.isfinite(value)):
+            raise ValueError(f"{self._value_name}={value!r}: must be a finite array of shape (2,)")
+        self._set(self._state_of(value), np.eye(2) * 1e-4 if cov is None else cov)
+        self.lost = False
+
+    def _state_of(self, value: np.ndarray) -> np.ndarray:
+        return value
+
+    def mark_lost(self) -> None:
+        raise NotImplementedError
+
     def _set(self, x, cov) -> None:
         self.kf.x = np.asarray(x, float).reshape(2, 1).copy()
         self.kf.P = 0.5 * (np.asarray(cov, float) + np.asarray(cov, float).T)
@@ -188,17 +209,7 @@ class ObjectTracker(_Tracker):
         self.pickup = pickup
         self.reset(None, None)
 
-    def reset(self, xy: np.ndarray | None, cov: np.ndarray | None) -> None:
-        """Start tracking an object at xy (2,) m with cov (2, 2), or lost (the prior) if None."""
-        self.reacquisitions = 0
-        if xy is None:
-            self.mark_lost()
-            return
-        xy = np.asarray(xy, float)
-        if xy.shape != (2,) or not np.all(np.isfinite(xy)):
-            raise ValueError(f"xy={xy!r}: must be a finite array of shape (2,)")
-        self._set(xy, np.eye(2) * 1e-4 if cov is None else cov)
-        self.lost = False
+    _value_name = "xy"   # reset(xy, cov): the object's (x, y) in the avatar ground frame, m
 
     def mark_lost(self) -> None:
         """Forget the tracked object: belief = the broad prior; the next measurement re-inits."""
@@ -261,17 +272,10 @@ class WalkwayTracker(_Tracker):
         super().__init__(config)
         self.reset(None, None)
 
-    def reset(self, value: np.ndarray | None, cov: np.ndarray | None) -> None:
-        """Start at (offset_m, heading_rad) (2,) with cov, or lost (the prior) if None."""
-        self.reacquisitions = 0
-        if value is None:
-            self.mark_lost()
-            return
-        value = np.asarray(value, float)
-        if value.shape != (2,) or not np.all(np.isfinite(value)):
-            raise ValueError(f"value={value!r}: must be a finite array of shape (2,)")
-        self._set([value[0], wrap(value[1])], np.eye(2) * 1e-4 if cov is None else cov)
-        self.lost = False
+    _value_name = "value"   # reset(value, cov): (offset_m, heading_rad)
+
+    def _state_of(self, value: np.ndarray) -> np.ndarray:
+        return np.array([value[0], wrap(value[1])])
 
     def mark_lost(self) -> None:
         """Belief = the broad prior (0, 0) with s.d. walkway_prior_sd; next measurement re-inits."""

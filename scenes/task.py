@@ -119,6 +119,7 @@ class WalkwayTask(composer.Task):
         self._steps = 0
         self._module_rewards = np.zeros(len(MODULES))
         self._hits = {"litter": [], "obstacle": []}
+        self._on_walkway = False
         self._litter_present = np.ones(0, dtype=bool)
 
     # --- configuration ---------------------------------------------------------------
@@ -248,11 +249,11 @@ class WalkwayTask(composer.Task):
                       for kind in ("litter", "obstacle")}
         self._remove_litter(physics, self._hits["litter"])
         cfg = self.config
-        on = bool(self._arena.layout.on_walkway(self._avatar.xy(physics)))
+        self._on_walkway = bool(self._arena.layout.on_walkway(self._avatar.xy(physics)))
         self._module_rewards = np.array([
             cfg.litter_reward * len(self._hits["litter"]),
             0.0 if self._hits["obstacle"] else cfg.obstacle_reward,
-            cfg.walkway_reward if on else 0.0])
+            cfg.walkway_reward if self._on_walkway else 0.0])
         self._steps += 1
 
     def after_step(self, physics, random_state) -> None:
@@ -287,6 +288,11 @@ class WalkwayTask(composer.Task):
     def last_hits(self) -> dict[str, list[int]]:
         """Indices (layout order) of the litter / obstacles intersected on the last step."""
         return {k: list(v) for k, v in self._hits.items()}
+
+    @property
+    def last_on_walkway(self) -> bool:
+        """Whether the last step ended on the walkway (what the walkway reward pays for)."""
+        return self._on_walkway
 
     @property
     def steps(self) -> int:

@@ -184,7 +184,7 @@ class GazeEvaluator:
             G += float(ts.reward)
             litter += len(task.last_hits["litter"])
             hits.update(task.last_hits["obstacle"])
-            on_walk += bool(task.arena.layout.on_walkway(task.last_step_info.path_xy[-1]))
+            on_walk += task.last_on_walkway
             p.predict_motion(math.radians(self.actions_deg[a]), self.forward_m)
         return {"reward_per_step": G / steps, "litter_per_episode": litter,
                 "obstacle_hits_per_episode": len(hits), "on_walkway_fraction": on_walk / steps,

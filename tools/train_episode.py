@@ -165,7 +165,7 @@ class _EpisodeStats:
             d = np.linalg.norm(path[:, None, :] - self.obstacle_xy[None], axis=2).min(axis=0)
             np.minimum(self.obstacle_min_m, d, out=self.obstacle_min_m)
         self.path_m += float(np.linalg.norm(path[-1] - path[0]))
-        self.on_walkway += bool(task.arena.layout.on_walkway(path[-1]))
+        self.on_walkway += task.last_on_walkway
         self.steps += 1
         name = getattr(ps, "fixated", None) or "none"
         self.fixations[name] = self.fixations.get(name, 0) + 1

@@ -68,6 +68,12 @@ def test_leaving_the_walkway_stops_the_walkway_reward():
     expected = [0.8 if abs(e[1]) <= 1.0 else 0.0 for e in ends]
     assert walkway == pytest.approx(expected)
     assert walkway[0] == 0.8 and walkway[-1] == 0.0
+    env.reset()
+    on = []
+    for _ in range(6):
+        env.step(STRAIGHT)
+        on.append(env.task.last_on_walkway)
+    assert on == [e > 0 for e in expected]
 
 
 @pytest.mark.parametrize("active", [("litter", "walkway"), ("obstacle",), MODULES])

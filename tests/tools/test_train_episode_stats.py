@@ -7,9 +7,10 @@ from scenes.layout import generate_layout, LayoutConfig
 from tools.train_episode import NEAR_M, _EpisodeStats
 
 
-def _task(layout, path_xy, hits):
+def _task(layout, path_xy, hits, on=False):
     return types.SimpleNamespace(
-        last_hits=hits, last_step_info=types.SimpleNamespace(path_xy=np.asarray(path_xy, float)),
+        last_hits=hits, last_on_walkway=on,
+        last_step_info=types.SimpleNamespace(path_xy=np.asarray(path_xy, float)),
         arena=types.SimpleNamespace(layout=layout))
 
 
@@ -22,13 +23,14 @@ def test_obstacles_passed_near_and_hit_fraction():
     for k in range(20):   # walk along y = 0 in 20 steps; the first obstacle is hit twice
         path = np.c_[np.linspace(xs[k], xs[k + 1], 4), np.zeros(4)]
         hit = [0] if k in (4, 5) else []   # paths from 1.6 m and 2.0 m
-        stats.add(_task(layout, path, {"litter": [], "obstacle": hit}), None, 1.0, None)
+        stats.add(_task(layout, path, {"litter": [], "obstacle": hit}, on=k < 5), None, 1.0, None)
     row = stats.row(0, None, _task(layout, path, {"litter": [], "obstacle": []}))
     assert NEAR_M == 1.0
     assert row["obstacles_passed_near"] == 2        # 0 m and 0.9 m; 3 m is not near
     assert row["obstacles_hit"] == 1 and row["obstacle_hit_steps"] == 2
     assert row["obstacle_hit_fraction"] == 0.5
     assert abs(row["distance_walked_m"] - 8.0) < 1e-9
+    assert row["on_walkway_fraction"] == 0.25
 
 
 def test_no_obstacle_near_gives_no_fraction():
