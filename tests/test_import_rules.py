@@ -5,7 +5,7 @@ import sys
 import pytest
 
 PURE = ["credit", "modules.sarsa", "modules.arbitration", "modules.activation", "modules.discretize",
-        "scenes.layout", "scenes.gridworld", "tools.gridworld"]
+        "scenes.layout", "scenes.gridworld", "tools.experiments.gridworld"]
 
 
 @pytest.mark.parametrize("module", PURE)

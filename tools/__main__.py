@@ -1,5 +1,5 @@
 import sys
 
-from tools.cli import main
+from tools.cli.main import main
 
 sys.exit(main())

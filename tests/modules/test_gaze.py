@@ -3,9 +3,9 @@ import numpy as np
 import pytest
 
 from modules.discretize import object_state, walkway_state
-from modules.gaze import (GAZE_NAMES, RandomGaze, RoundRobinGaze, UncertaintyGaze, eq11_losses,
+from modules.perception.gaze import (GAZE_NAMES, RandomGaze, RoundRobinGaze, UncertaintyGaze, eq11_losses,
                           make_gaze)
-from modules.tracking import ObjectTracker, WalkwayTracker
+from modules.perception.tracking import ObjectTracker, WalkwayTracker
 from modules.vision.measurement import Measurement
 
 # Two modules, two states, three actions.

@@ -3,7 +3,7 @@ visual routine's measurement matches the ground truth."""
 import numpy as np
 import pytest
 
-from modules.perception import Perception, PerceptionConfig
+from modules.perception.core import Perception, PerceptionConfig
 
 TRUTH_KEY = {"litter": "nearest_litter", "obstacle": "nearest_obstacle", "walkway": "walkway"}
 
@@ -12,7 +12,7 @@ TRUTH_KEY = {"litter": "nearest_litter", "obstacle": "nearest_obstacle", "walkwa
 def test_rendered_fixations_measure_the_truth():
     from avatar.camera import EgoCamera, apply_fast_render_settings
     from scenes import make_env
-    from tools.gaze_render import make_render_fn
+    from tools.experiments.render import make_render_fn
 
     env = make_env("default", seed=0)
     env.reset()
@@ -48,6 +48,6 @@ def test_rendered_fixations_measure_the_truth():
 
 
 def _world(env, xyz):
-    from modules.perception import ground_to_world
+    from modules.perception.core import ground_to_world
     av = env.task.avatar
     return ground_to_world(xyz, av.xy(env.physics), av.heading_rad(env.physics))

@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from modules.tracking import ObjectTracker, TrackerConfig, WalkwayTracker, polar_to_xy, wrap
+from modules.perception.tracking import ObjectTracker, TrackerConfig, WalkwayTracker, polar_to_xy, wrap
 from modules.vision.measurement import Measurement
 
 FORWARD_M = 1.3 * 0.3

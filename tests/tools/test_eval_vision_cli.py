@@ -131,7 +131,7 @@ def test_bench_vision_prints_ratios_to_the_render():
 def test_recording_holds_estimates_and_truth_per_frame(tiny_run):
     res, out = tiny_run
     assert res.returncode == 0, res.stderr
-    from tools.rrd_read import read_rrd
+    from tools.recording.read import read_rrd
     rec = read_rrd(out / "run.rrd")
     rep = json.loads((out / "vision.json").read_text())
     for name in ("litter", "obstacle", "walkway"):

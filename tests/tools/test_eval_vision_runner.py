@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from tools.eval_vision import (EvalVisionConfig, _frame_score, picked_other, prop_geoms,
+from tools.experiments.eval_vision import (EvalVisionConfig, _frame_score, picked_other, prop_geoms,
                                summarise, targets_block, visible_truth, walk_scenes)
 
 

@@ -5,7 +5,7 @@ import cv2
 import numpy as np
 import pytest
 
-from tools.cli import main
+from tools.cli.main import main
 
 
 def _policy(tmp_path):
@@ -43,7 +43,7 @@ def test_eval_gaze_tiny_run(tmp_path, capsys):
         assert img is not None and img.std() > 10
     sheet = cv2.imread(str(out / "fixations.png"))
     assert sheet.shape[1] == 4 * 256  # four 2x-scaled 128-px views per row
-    from tools.rrd_read import read_rrd
+    from tools.recording.read import read_rrd
     episodes = json.loads((out / "gaze.json").read_text())["episodes"]
     rec = read_rrd(out / "run.rrd")
     x, y = rec.scalars("gaze/noise_2/random/reward_per_step", timeline="episode")

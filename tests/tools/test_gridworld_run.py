@@ -7,7 +7,7 @@ import sys
 import numpy as np
 import pytest
 
-from tools.gridworld import GridRunConfig, run_batch
+from tools.experiments.gridworld import GridRunConfig, run_batch
 
 
 def walter(*args, cwd=None):
@@ -54,7 +54,7 @@ def test_cli_writes_metrics_figure_and_recording(tmp_path):
     assert len(metrics["curves"]["oracle"]["reward_per_step"]) == 2
     assert len(metrics["curves"]["oracle"]["reward_per_step"][0]) == 20
     assert (out / "fig6.png").stat().st_size > 10_000
-    from tools.rrd_read import read_rrd
+    from tools.recording.read import read_rrd
     rec = read_rrd(out / "run.rrd")
     paths = rec.entity_paths()
     assert any(p.endswith("gridworld/naive/rms_reward_error") for p in paths)

@@ -3,10 +3,10 @@ import cv2
 import numpy as np
 import pytest
 
-from tools.rerun_agent import covariance_ellipse
-from tools.rerun_demo import PARENT, intrinsics, look_at_R, run_demo, stick_figure, synthetic_image
-from tools.rerun_sink import RerunSink
-from tools.rrd_read import read_rrd
+from tools.recording.agent import covariance_ellipse
+from tools.bench.demo import PARENT, intrinsics, look_at_R, run_demo, stick_figure, synthetic_image
+from tools.recording.sink import RerunSink
+from tools.recording.read import read_rrd
 
 EXPECTED_PATHS = {
     "/world", "/world/scene/walkway", "/world/scene/ground", "/world/scene/litter/0",

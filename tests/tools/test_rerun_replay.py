@@ -8,11 +8,11 @@ import numpy as np
 import pytest
 
 from tools import cli
-from tools.cmd_replay import (resolve_recording, start_viewer, stop_viewer, viewer_command,
+from tools.cli.replay import (resolve_recording, start_viewer, stop_viewer, viewer_command,
                               web_url, write_episode)
-from tools.rerun_demo import run_demo
-from tools.rerun_sink import RerunSink
-from tools.rrd_read import read_rrd
+from tools.bench.demo import run_demo
+from tools.recording.sink import RerunSink
+from tools.recording.read import read_rrd
 
 
 @pytest.fixture(scope="module")

@@ -4,9 +4,9 @@ import json
 import numpy as np
 import pytest
 
-from tools.cliargs import add_dataclass_args, dataclass_from_args
-from tools.rerun_sink import RecordingConfig, RerunSink
-from tools.rrd_read import read_rrd
+from tools.cli.args import add_dataclass_args, dataclass_from_args
+from tools.recording.sink import RecordingConfig, RerunSink
+from tools.recording.read import read_rrd
 
 
 def test_config_curves_and_scalars_round_trip(tmp_path):
@@ -93,7 +93,7 @@ def test_unclosed_sink_is_finalized_at_interpreter_exit(tmp_path):
     import sys
 
     path = tmp_path / "run.rrd"
-    script = (f"from tools.rerun_sink import RerunSink\n"
+    script = (f"from tools.recording.sink import RerunSink\n"
               f"sink = RerunSink({str(path)!r})\n"
               f"for t in range(5):\n"
               f"    sink.log_scalars({{'reward/G': t}}, step=t)\n"

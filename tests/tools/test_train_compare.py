@@ -4,7 +4,7 @@ import json
 import pytest
 
 from tools import cli
-from tools import train_compare as tc
+from tools.experiments import compare as tc
 
 
 def _row(ep, active, litter=0, hit=0, near=0, on=0.0):

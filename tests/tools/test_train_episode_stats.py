@@ -4,7 +4,7 @@ import types
 import numpy as np
 
 from scenes.layout import generate_layout, LayoutConfig
-from tools.train_episode import NEAR_M, _EpisodeStats
+from tools.experiments.episode import NEAR_M, _EpisodeStats
 
 
 def _task(layout, path_xy, hits, on=False):

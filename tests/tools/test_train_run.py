@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from tools import cli
-from tools.train import TrainConfig, train
+from tools.experiments.train import TrainConfig, train
 
 SHORT = dict(scene="small", episode_steps=30, perception="privileged", checkpoint_every=1,
              record_every=2, seed=3)
@@ -50,7 +50,7 @@ def test_outputs_exist_and_summary_has_rows_and_estimates(full_run):
         assert {"normalised_rms_error", "mean_estimate_on_paid", "configured_reward",
                 "normalised_rms_error_first_checkpoint"} <= set(block)
     assert s["reward_estimates"]["litter"]["configured_reward"] == 4.0
-    from tools.rrd_read import read_rrd
+    from tools.recording.read import read_rrd
     rec = read_rrd(full_run / "run.rrd")
     paths = rec.entity_paths()
     assert any(p.startswith("/episode/") for p in paths)
@@ -151,7 +151,7 @@ def test_short_rendered_run_end_to_end(tmp_path):
     assert s["episodes_done"] == 2
     shares = s["episodes"][0]["fixation_shares"]
     assert set(shares) <= {"litter", "obstacle", "walkway"} and abs(sum(shares.values()) - 1) < 1e-9
-    from tools.rrd_read import read_rrd
+    from tools.recording.read import read_rrd
     assert (tmp_path / "fig8.png").stat().st_size > 10_000
     read_rrd(tmp_path / "run.rrd")
 

@@ -1,0 +1,148 @@
+"""Gaze schedulers: which ONE module gets the fixation (and a measurement) this step.
+
+``UncertaintyGaze`` implements the uncertainty loss of Sprague et al. 2007 (paper
+Eq. 11). For each active module b, with n samples s_b^k of its Kalman belief
+(discretised to states):
+
+    loss_b = E_k[ max_a ( Q_b(s_b^k, a) + sum_{i != b} Q_i^E(a) ) ] - sum_i Q_i^E(a_E),
+    a_E = argmax_a sum_i Q_i^E(a),
+
+the expected return when s_b were known and the others not, minus the expected return
+when none is known. Q_i^E(a) is module i's value of action a under its belief:
+
+* ``expectation="samples"`` (default; Sprague's Q^E): Q_i^E(a) = E_k[Q_i(s_i^k, a)],
+  the sample mean over the same samples. Then loss_b >= 0 (Jensen: E max >= max E),
+  and a module whose belief is certain has loss exactly 0, so it is never preferred
+  over an uncertain one.
+* ``expectation="mean"``: Q_i^E(a) = Q_i(s_hat_i, a) with s_hat_i the state of the belief
+  mean (cheaper; loss_b may be negative when the mean state is untypical of the belief).
+
+The fixated module is argmax_b loss_b; ties (within 1e-9) are broken by the rng.
+``RoundRobinGaze`` cycles through the active modules in order, ``RandomGaze`` picks one
+uniformly. All schedulers share ``choose(names, trackers, q_tables, state_fn, rng)``.
+"""
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping, Sequence
+
+import numpy as np
+
+GAZE_NAMES = ("uncertainty", "round-robin", "random")
+_TIE_TOL = 1e-9
+
+
+def eq11_losses(q_tables: Mapping[str, np.ndarray], samples: Mapping[str, np.ndarray],
+                mean_states: Mapping[str, int] | None = None, *,
+                expectation: str = "samples") -> dict[str, float]:
+    """Eq. 11 uncertainty loss of every module.
+
+    q_tables: {name: (n_states, n_actions) float}; samples: {name: (n,) int} sampled
+    states of each module's belief (equal weights; repeat a state to weight it);
+    mean_states: {name: int} the belief-mean state (needed for expectation="mean").
+    Returns {name: loss_b} (float, in Q units).
+    """
+    names = list(q_tables)
+    if expectation not in ("samples", "mean"):
+        raise ValueError(f"expectation={expectation!r}: must be 'samples' or 'mean'")
+    per_sample = {n: np.asarray(q_tables[n], float)[np.asarray(samples[n], int)] for n in names}
+    if expectation == "samples":
+        q_e = {n: per_sample[n].mean(axis=0) for n in names}  # (A,)
+    else:
+        if mean_states is None:
+            raise ValueError("mean_states=None: needed with expectation='mean'")
+        q_e = {n: np.asarray(q_tables[n], float)[int(mean_states[n])] for n in names}
+    total = np.sum([q_e[n] for n in names], axis=0)
+    baseline = float(total.max())  # = sum_i Q_i^E(a_E)
+    return {b: float(np.mean(np.max(per_sample[b] + (total - q_e[b]), axis=1)) - baseline)
+            for b in names}
+
+
+def _argmax_random(values: Sequence[float], rng: np.random.Generator) -> int:
+    v = np.asarray(values, float)
+    best = np.flatnonzero(v >= v.max() - _TIE_TOL)
+    return int(best[0]) if len(best) == 1 else int(rng.choice(best))
+
+
+class GazeScheduler:
+    """Interface: pick the module to fixate this step."""
+    name = "base"
+
+    def reset(self) -> None:
+        """Start of an episode (forget any schedule state)."""
+
+    def choose(self, names: Sequence[str], trackers: Mapping, q_tables: Mapping[str, np.ndarray],
+               state_fn: Mapping[str, Callable[[np.ndarray], np.ndarray]],
+               rng: np.random.Generator) -> str:
+        """Name of the module to fixate.
+
+        names: active modules; trackers: {name: tracker with sample(rng, n) -> (n, 2) and
+        estimate() -> (2,)} (modules.perception.tracking); q_tables: {name: (441, 5)}; state_fn:
+        {name: samples (n, 2) -> states (n,) int}; rng: for sampling and ties.
+        """
+        raise NotImplementedError
+
+
+class UncertaintyGaze(GazeScheduler):
+    """Fixate the module whose state uncertainty costs the most expected reward (Eq. 11)."""
+    name = "uncertainty"
+
+    def __init__(self, n_samples: int = 32, expectation: str = "samples"):
+        if n_samples < 1:
+            raise ValueError(f"n_samples={n_samples!r}: must be an integer >= 1")
+        if expectation not in ("samples", "mean"):
+            raise ValueError(f"expectation={expectation!r}: must be 'samples' or 'mean'")
+        self.n_samples, self.expectation = int(n_samples), expectation
+        self.last_losses: dict[str, float] = {}
+        """Eq. 11 losses of the last choose() call (for logging)."""
+
+    def choose(self, names, trackers, q_tables, state_fn, rng) -> str:
+        names = list(names)
+        if not names:
+            raise ValueError("names=[]: need at least one active module")
+        samples = {n: np.asarray(state_fn[n](trackers[n].sample(rng, self.n_samples)), int)
+                   for n in names}
+        means = {n: int(np.asarray(state_fn[n](trackers[n].estimate()[None]))[0]) for n in names}
+        self.last_losses = eq11_losses({n: q_tables[n] for n in names}, samples, means,
+                                       expectation=self.expectation)
+        return names[_argmax_random([self.last_losses[n] for n in names], rng)]
+
+
+class RoundRobinGaze(GazeScheduler):
+    """Fixate the active modules in turn, in the order given."""
+    name = "round-robin"
+
+    def __init__(self):
+        self._turn = 0
+
+    def reset(self) -> None:
+        self._turn = 0
+
+    def choose(self, names, trackers, q_tables, state_fn, rng) -> str:
+        names = list(names)
+        if not names:
+            raise ValueError("names=[]: need at least one active module")
+        name = names[self._turn % len(names)]
+        self._turn += 1
+        return name
+
+
+class RandomGaze(GazeScheduler):
+    """Fixate an active module chosen uniformly at random."""
+    name = "random"
+
+    def choose(self, names, trackers, q_tables, state_fn, rng) -> str:
+        names = list(names)
+        if not names:
+            raise ValueError("names=[]: need at least one active module")
+        return names[int(rng.integers(len(names)))]
+
+
+def make_gaze(name: str, *, n_samples: int = 32, expectation: str = "samples") -> GazeScheduler:
+    """Scheduler by name: "uncertainty" (Eq. 11), "round-robin" or "random"."""
+    if name == "uncertainty":
+        return UncertaintyGaze(n_samples=n_samples, expectation=expectation)
+    if name == "round-robin":
+        return RoundRobinGaze()
+    if name == "random":
+        return RandomGaze()
+    raise ValueError(f"gaze={name!r}: must be one of {', '.join(GAZE_NAMES)}")

@@ -1,0 +1,60 @@
+"""The ``walter`` command line: one subcommand per module in ``COMMANDS``.
+
+Each command module defines ``register(subparsers)``, which adds its parser and sets
+``func`` to a callable taking the parsed ``argparse.Namespace``. Modules are imported
+lazily so ``walter --help`` stays fast and a broken optional part cannot break the rest.
+"""
+from __future__ import annotations
+
+import importlib
+import os
+import sys
+
+from tools.cli.args import OneLineParser
+
+# name -> module defining register(subparsers)
+COMMANDS: dict[str, str] = {
+    "gridworld": "tools.cli.gridworld",
+    "bench": "tools.cli.bench",
+    "scene": "tools.cli.scene",
+    "eval-vision": "tools.cli.eval_vision",
+    "replay": "tools.cli.replay",
+    "train": "tools.cli.train",
+    "eval-gaze": "tools.cli.eval_gaze",
+    "compare": "tools.cli.compare",
+}
+
+
+def build_parser() -> OneLineParser:
+    parser = OneLineParser(
+        prog="walter",
+        description="Modular reinforcement learning with global-reward credit assignment "
+                    "(Rothkopf & Ballard 2010) on a MuJoCo humanoid and a grid world.")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=OneLineParser)
+    sub.required = True
+    for module in COMMANDS.values():
+        importlib.import_module(module).register(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``walter`` console script; returns the exit status."""
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        status = args.func(args)
+    except KeyboardInterrupt:
+        sys.stderr.write("walter: interrupted\n")
+        return 130
+    except (ValueError, OSError) as exc:
+        if os.environ.get("WALTER_DEBUG"):
+            raise
+        msg = " ".join(str(exc).split())
+        sys.stderr.write(f"walter {args.command}: error: {msg}\n")
+        return 2
+    return int(status or 0)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,82 @@
+"""``walter scene``: build a scene from a spec (MJCF + top/ego images), list the presets."""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from tools.cli.args import OneLineParser
+
+
+def register(sub) -> None:
+    parser = sub.add_parser("scene", help="build scenes from TOML specs, list the presets")
+    scene_sub = parser.add_subparsers(dest="scene_command", metavar="ACTION",
+                                      parser_class=OneLineParser)
+    scene_sub.required = True
+    build = scene_sub.add_parser(
+        "build", help="write DIR/scene.xml (+ assets), DIR/top.png, DIR/ego.png, DIR/layout.json")
+    build.add_argument("spec", metavar="SPEC",
+                       help="a scene spec TOML file or the name of a preset (default = the paper's)")
+    build.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    build.add_argument("--seed", type=int, default=None,
+                       help="layout seed (default: the spec's seed)")
+    build.add_argument("--ego-width", type=int, default=320, help="ego.png width, pixels")
+    build.add_argument("--ego-height", type=int, default=240, help="ego.png height, pixels")
+    build.set_defaults(func=run_build)
+    presets = scene_sub.add_parser("presets", help="list the shipped scene specs")
+    presets.set_defaults(func=run_presets)
+
+
+def run_presets(args) -> int:
+    from scenes.spec import load_spec, preset_names  # noqa: PLC0415
+
+    del args
+    for name in preset_names():
+        print(f"{name:10s} {load_spec(name, check_templates=False).description}")
+    return 0
+
+
+def _png(image) -> bytes:
+    import cv2  # noqa: PLC0415
+
+    ok, buf = cv2.imencode(".png", image[..., ::-1])
+    if not ok:
+        raise OSError("PNG encoding failed")
+    return buf.tobytes()
+
+
+def run_build(args) -> int:
+    from scenes import export  # noqa: PLC0415
+    from scenes.env import make_env  # noqa: PLC0415
+    from scenes.spec import load_spec  # noqa: PLC0415
+    from tools.experiments.io import prepare_out_dir, write_bytes, write_json, write_text  # noqa: PLC0415
+
+    if args.seed is not None and args.seed < 0:
+        raise ValueError(f"--seed {args.seed}: must be an integer >= 0")
+    if min(args.ego_width, args.ego_height) < 8 or max(args.ego_width, args.ego_height) > 1280:
+        raise ValueError(f"--ego-width/--ego-height {args.ego_width}x{args.ego_height}: "
+                         "must be in [8, 1280]")
+    spec = load_spec(args.spec)
+    seed = spec.seed if args.seed is None else args.seed
+    env = make_env(spec, seed=seed)
+    env.reset()
+    xml, assets = export.scene_mjcf(env)
+    layout = env.task.arena.layout
+    top = export.render_top(env.physics, layout)
+    ego = export.render_ego(env.physics, env.task.avatar, width=args.ego_width,
+                            height=args.ego_height)
+    out = prepare_out_dir(args.out)  # everything above is validated and built in memory
+    for name, data in assets.items():
+        write_bytes(out / name, data)
+    write_text(out / "scene.xml", xml)
+    write_bytes(out / "top.png", _png(top))
+    write_bytes(out / "ego.png", _png(ego))
+    write_json(out / "layout.json", {
+        "spec": str(spec.path), "seed": seed, "width_m": layout.width_m,
+        "object_radius_m": layout.object_radius_m,
+        "centerline": layout.centerline.tolist(), "litter_xy": layout.litter_xy.tolist(),
+        "obstacle_xy": layout.obstacle_xy.tolist(), "start_xy": layout.start_xy.tolist(),
+        "start_heading_rad": layout.start_heading})
+    env.close()
+    print(f"wrote {Path(out) / 'scene.xml'} ({len(layout.litter_xy)} litter, "
+          f"{len(layout.obstacle_xy)} obstacles), top.png, ego.png, layout.json")
+    return 0

@@ -1,0 +1,146 @@
+"""Compare ``walter train`` runs: behaviour per task and reward estimates, as a table + figure.
+
+For each run folder (its summary.json) the episodes are split into *initial* (the first
+``window`` episodes) and *learned* (the last ``window``); a run made with
+``--policy random`` gives one group, *random*, of all its episodes. Per group, over the
+episodes where the task's module was active:
+
+* litter: litter objects collected per episode;
+* obstacle: obstacles hit per episode, steps spent intersecting one, and the hit fraction
+  = Σ obstacles hit / Σ obstacles passed within 1 m (``tools.experiments.episode.NEAR_M``), which
+  compares walkers that stay among the obstacles with walkers that leave them;
+* walkway: fraction of steps on the walkway.
+
+Each value is ``{mean, ci95}`` (Student-t 95 % half-width over episodes); for the hit
+fraction the mean is the ratio of the sums and ci95 that of the per-episode fractions.
+"""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from tools.experiments.stats import mean_ci95
+
+TASKS = (
+    ("litter_collected", "litter", "litter collected / episode"),
+    ("obstacles_hit", "obstacle", "obstacles hit / episode"),
+    ("obstacle_hit_steps", "obstacle", "steps intersecting an obstacle / episode"),
+    ("obstacle_hit_fraction", "obstacle", "obstacles hit / obstacles passed within 1 m"),
+    ("on_walkway_fraction", "walkway", "fraction of steps on the walkway"),
+)
+"""(row key, module that must be active, label)."""
+_SHORT = {"litter_collected": "litter", "obstacles_hit": "obst. hit",
+          "obstacle_hit_steps": "obst. hit steps", "obstacle_hit_fraction": "hit / passed",
+          "on_walkway_fraction": "on walkway"}
+
+
+def load_summary(run_dir) -> dict:
+    """summary.json of a run folder; ValueError naming the folder if missing or corrupt."""
+    path = Path(run_dir) / "summary.json"
+    try:
+        summary = json.loads(path.read_text())
+        summary["episodes"], summary["config"]   # noqa: B018 - shape check
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise ValueError(f"run {str(run_dir)!r}: no usable summary.json ({exc})") from None
+    return summary
+
+
+def groups(summary: dict, window: int) -> dict[str, list[dict]]:
+    """{"initial": rows, "learned": rows} or {"random": rows} for a policy=random run."""
+    rows = summary["episodes"]
+    if summary["config"].get("policy") == "random":
+        return {"random": rows}
+    w = min(window, len(rows))
+    return {"initial": rows[:w], "learned": rows[len(rows) - w:]}
+
+
+def behaviour(rows: list[dict]) -> dict[str, dict]:
+    """{row key: {mean, ci95, episodes}} of TASKS over ``rows``."""
+    out = {}
+    for key, module, _ in TASKS:
+        on = [r for r in rows if module in r["active"]]
+        if key == "obstacle_hit_fraction":
+            on = [r for r in on if "obstacles_passed_near" in r]
+            near = sum(r["obstacles_passed_near"] for r in on)
+            hit = sum(r["obstacles_hit"] for r in on)
+            per = [r["obstacle_hit_fraction"] for r in on if r["obstacle_hit_fraction"] is not None]
+            ci = mean_ci95(per)["ci95"]
+            out[key] = {"mean": hit / near if near else None, "ci95": ci,
+                        "episodes": len(on), "hit": hit, "passed_near": near}
+            continue
+        out[key] = {**mean_ci95([r[key] for r in on]), "episodes": len(on)}
+    for b in out.values():   # JSON has no NaN: no data is null
+        b.update({k: None for k in ("mean", "ci95") if b[k] is None or not np.isfinite(b[k])})
+    return out
+
+
+def compare(run_dirs, *, window: int = 100, labels=None) -> dict:
+    """{label: {"config": ..., "groups": {group: behaviour}, "reward_estimates": ...}}."""
+    if window < 1:
+        raise ValueError(f"window={window!r}: must be an integer >= 1")
+    run_dirs = list(run_dirs)
+    labels = list(labels) if labels else [Path(r).name for r in run_dirs]
+    if len(labels) != len(run_dirs):
+        raise ValueError(f"labels={labels!r}: need one label per run ({len(run_dirs)})")
+    out = {}
+    for label, run in zip(labels, run_dirs):
+        s = load_summary(run)
+        out[label] = {"run": str(run), "episodes": len(s["episodes"]),
+                      "learner": s["config"].get("learner"),
+                      "perception": s["config"].get("perception"),
+                      "groups": {g: behaviour(rows) for g, rows in groups(s, window).items()},
+                      "reward_estimates": s.get("reward_estimates", {})}
+    return out
+
+
+def _num(x) -> str:
+    return "–" if x is None else f"{x:.3f}"
+
+
+def format_table(result: dict) -> str:
+    """Plain-text tables: behaviour per (run, group), then reward estimates per run."""
+    lines = ["behaviour (mean per episode where the task's module was active; ± 95 % CI)"]
+    head = f"{'run / group':28s}" + "".join(f"{_SHORT[k]:>20s}" for k, _, _ in TASKS)
+    lines.append(head)
+    for label, r in result.items():
+        for g, b in r["groups"].items():
+            cells = "".join(f"{_num(b[k]['mean']):>12s} ±{_num(b[k]['ci95']):<6s}" for k, _, _ in TASKS)
+            lines.append(f"{(label + ' / ' + g)[:28]:28s}{cells}")
+    lines.append("")
+    lines.append("reward estimates: normalised RMS error initial → first checkpoint → final; "
+                 "mean r̂ per payment (configured)")
+    for label, r in result.items():
+        parts = []
+        for m, e in r["reward_estimates"].items():
+            first = e.get("normalised_rms_error_first_checkpoint")
+            first = "–" if first is None else f"{first:.3f}"
+            parts.append(f"{m} {e['normalised_rms_error_initial']:.3f} → {first} → "
+                         f"{e['normalised_rms_error']:.3f}; {e['mean_estimate_on_paid']:.2f} "
+                         f"({e['configured_reward']:g})")
+        lines.append(f"{label} [{r['learner']}, {r['perception']}, {r['episodes']} ep.]: "
+                     + " | ".join(parts))
+    return "\n".join(lines)
+
+
+def figure(result: dict, path) -> None:
+    """Bars with 95 % CIs: one panel per behaviour metric, one bar per (run, group)."""
+    from tools.figures.common import plt, save  # noqa: PLC0415
+
+    bars = [(f"{label} {g}", k, g, b) for k, (label, r) in enumerate(result.items())
+            for g, b in r["groups"].items()]
+    fig, axes = plt.subplots(1, len(TASKS), figsize=(4.2 * len(TASKS), 4.8),
+                             layout="constrained")
+    x = np.arange(len(bars))
+    colors = [f"C{k % 10}" for _, k, _, _ in bars]   # one colour per run, initial paler
+    alphas = [0.45 if g == "initial" else 1.0 for _, _, g, _ in bars]
+    for ax, (key, module, title) in zip(axes, TASKS):
+        mean = np.array([b[key]["mean"] for *_, b in bars], dtype=float)   # None -> nan
+        ci = np.array([b[key]["ci95"] for *_, b in bars], dtype=float)
+        for xi, m, c, col, a in zip(x, np.nan_to_num(mean), np.nan_to_num(ci), colors, alphas):
+            ax.bar(xi, m, yerr=c, color=col, alpha=a, capsize=3)
+        ax.set_xticks(x, [n for n, *_ in bars], fontsize=8, rotation=50, ha="right")
+        ax.set_title(f"{title}\n({module} active)", fontsize=9)
+        ax.grid(axis="y", alpha=0.3)
+    save(fig, path)

@@ -1,0 +1,229 @@
+"""The walkway experiment (paper Figs. 8–9): ``TrainConfig`` and ``train(cfg, out_dir)``.
+
+Per episode: draw the active modules (2 or 3 of 3), regenerate the scene
+(``scenes.make_env``, reseeded per episode), then 325 decision steps of
+perceive → arbitrate → act → global reward G of the ACTIVE modules → credit → SARSA
+(DESIGN.md). Outputs in ``out_dir``: config.json, summary.json, checkpoint.npz, run.rrd,
+fig8.png, fig9.png, learning.png. ``train(..., resume=True)`` continues from
+checkpoint.npz and ends with exactly the tables of an uninterrupted run.
+
+    from tools.experiments.train import TrainConfig, train
+    summary = train(TrainConfig(episodes=20, perception="privileged"), "runs/demo")
+"""
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import json
+import signal
+import sys
+import threading
+import time
+from pathlib import Path
+from typing import Callable, Literal
+
+import numpy as np
+from tqdm import tqdm
+
+from modules.agent import AgentConfig, ModularAgent, reward_estimates
+from tools.experiments import io as wio
+from tools.experiments import runstate as ts
+from tools.experiments.episode import EpisodeRunner
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class TrainConfig(AgentConfig):
+    """Options of ``walter train``: the agent's learning parameters (``AgentConfig``:
+    learner, alpha, gamma, temperature schedule, initial values, episode_steps,
+    active_counts) plus the run's."""
+
+    episodes: int = 150
+    """episodes to run (the paper: 1000); each has 325 decision steps of 300 ms. The default
+    takes ~8 minutes rendered on a free core (~3.2 s per episode) and ends as the behaviour
+    starts to improve (estimates improve from the first episodes)"""
+    perception: Literal["rendered", "privileged", "truth"] = "rendered"
+    """rendered: pixels, visual routines, trackers, gaze; privileged: noisy ground truth
+    measurements, trackers, gaze (fast); truth: noiseless discretised ground truth, no gaze"""
+    gaze: Literal["uncertainty", "round-robin", "random"] = "uncertainty"
+    """gaze scheduler choosing the one module that looks each step (Eq. 11)"""
+    rewards: str = "litter=4,obstacle=1,walkway=0.8"
+    """true module rewards: litter per object, obstacle per step without a hit, walkway per step on it"""
+    policy: Literal["softmax", "random"] = "softmax"
+    """softmax over summed Q (Eq. 9), or uniformly random headings (a baseline; still learns)"""
+    seed: int = 0
+    """seed of the whole run (scenes, activation, noise, initial tables)"""
+    object_field_deg: float = 180.0
+    """privileged/truth perception: the nearest litter / obstacle is sought among objects
+    at most this many degrees off the heading (180 = all; 90 = ahead only, as a camera sees)"""
+    scene: str = "default"
+    """scene preset name or TOML path (default = the paper's sidewalk)"""
+    checkpoint_every: int = 5
+    """write checkpoint.npz every this many episodes (and at the end / on Ctrl-C)"""
+    record_every: int = 10
+    """log every step (avatar, gaze, modules, images) of every this-many-th episode to run.rrd
+    (episode metrics are logged for all; 0 = no step data)"""
+    image_every: int = 5
+    """in recorded episodes, keep every this-many-th egocentric image"""
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        for name in ("episodes", "episode_steps", "checkpoint_every", "image_every"):
+            if int(getattr(self, name)) < 1:
+                raise ValueError(f"{name}={getattr(self, name)!r}: must be an integer >= 1")
+        if self.record_every < 0:
+            raise ValueError(f"record_every={self.record_every!r}: must be >= 0")
+        if self.perception not in ("rendered", "privileged", "truth"):
+            raise ValueError(f"perception={self.perception!r}: must be rendered, privileged "
+                             "or truth")
+        if self.gaze not in ("uncertainty", "round-robin", "random"):
+            raise ValueError(f"gaze={self.gaze!r}: must be uncertainty, round-robin or random")
+        if not 0 < self.object_field_deg <= 180:
+            raise ValueError(f"object_field_deg={self.object_field_deg!r}: must be in (0, 180]")
+        if self.policy not in ("softmax", "random"):
+            raise ValueError(f"policy={self.policy!r}: must be softmax or random")
+        self.reward_values
+        self.agent
+
+    @property
+    def reward_values(self) -> dict[str, float]:
+        return ts.parse_rewards(self.rewards)
+
+    @property
+    def agent(self) -> AgentConfig:
+        return AgentConfig(**{f.name: getattr(self, f.name) for f in dataclasses.fields(AgentConfig)})
+
+
+@contextlib.contextmanager
+def _sigterm_as_interrupt():
+    """Turn SIGTERM into KeyboardInterrupt (main thread only) so both end the run cleanly."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    def handler(signum, frame):
+        raise KeyboardInterrupt
+    old = signal.signal(signal.SIGTERM, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, old)
+
+
+def _config_dict(cfg: TrainConfig) -> dict:
+    return json.loads(json.dumps(dataclasses.asdict(cfg)))
+
+
+def _resume_config(out: Path, cfg: TrainConfig | None) -> TrainConfig:
+    """The run's config from out/config.json; only ``episodes`` may be changed by ``cfg``."""
+    path = out / "config.json"
+    try:
+        saved = json.loads(path.read_text())
+        saved_cfg = TrainConfig(**saved)
+    except (OSError, ValueError, TypeError) as exc:
+        raise ValueError(f"--resume {str(out)!r}: no usable config.json ({exc})") from None
+    if cfg is None:
+        return saved_cfg
+    return dataclasses.replace(saved_cfg, episodes=cfg.episodes)
+
+
+class _Run:
+    """Mutable bookkeeping of one train() call."""
+
+    def __init__(self, cfg: TrainConfig, out: Path, agent: ModularAgent) -> None:
+        self.cfg, self.out, self.agent = cfg, out, agent
+        self.config = _config_dict(cfg)
+        self.rows: list[dict] = []
+        self.first_checkpoint: dict | None = None
+        self.next_episode = 0
+        self.rng_states: list | None = None
+
+    def checkpoint(self, agent_state: dict | None = None) -> None:
+        """Write checkpoint.npz; ``agent_state`` = a snapshot from an episode start (Ctrl-C)."""
+        if self.first_checkpoint is None and self.next_episode > 0 and agent_state is None:
+            est = reward_estimates(self.agent, self.cfg.reward_values)
+            self.first_checkpoint = {"episode": self.next_episode, "normalised_rms_error": {
+                m: v["normalised_rms_error"] for m, v in est.items()}}
+        ts.save_checkpoint(self.out, config=self.config,
+                           agent_state=agent_state or self.agent.state_dict(),
+                           next_episode=self.next_episode, rows=self.rows,
+                           first_checkpoint=self.first_checkpoint)
+
+
+def summary_dict(run: _Run, *, complete: bool, elapsed_s: float) -> dict:
+    """summary.json content: config, per-episode rows, reward_estimates per module."""
+    est = reward_estimates(run.agent, run.cfg.reward_values)
+    for m, block in est.items():
+        first = (run.first_checkpoint or {}).get("normalised_rms_error", {})
+        block["normalised_rms_error_first_checkpoint"] = first.get(m)
+        block["first_checkpoint_episode"] = (run.first_checkpoint or {}).get("episode")
+    return {"config": run.config, "episodes_done": len(run.rows), "complete": complete,
+            "elapsed_s_this_invocation": round(elapsed_s, 2),
+            "reward_estimates": est, "episodes": run.rows}
+
+
+def train(cfg: TrainConfig | None, out_dir, *, resume: bool = False, show_progress: bool = True,
+          on_step: Callable[[int, int], None] | None = None) -> dict:
+    """Run (or with ``resume`` continue) the walkway experiment; returns summary.json's dict.
+
+    ``cfg`` None with ``resume``: continue with the saved config. ``on_step(episode, t)``
+    is called after every decision step (tests use it to interrupt a run). Ctrl-C or
+    SIGTERM write checkpoint.npz (state at the start of the interrupted episode),
+    summary.json and close run.rrd, then re-raise ``KeyboardInterrupt``.
+    """
+    out = Path(out_dir)
+    if resume:
+        if not out.is_dir():
+            raise ValueError(f"--resume {str(out)!r}: no such run folder")
+        cfg = _resume_config(out, cfg)
+        saved = ts.load_checkpoint(out, _config_dict(cfg))
+    elif cfg is None:
+        raise ValueError("train: cfg is required unless resume=True")
+    out = wio.prepare_out_dir(out)
+    agent = ModularAgent(cfg.agent, ts.init_generator(cfg.seed))
+    run = _Run(cfg, out, agent)
+    if resume:
+        agent.load_state_dict(saved["agent_state"])
+        run.rows, run.next_episode = saved["rows"], saved["next_episode"]
+        run.first_checkpoint, run.rng_states = saved["first_checkpoint"], saved["rng_states"]
+    else:
+        wio.write_json(out / "config.json", run.config)
+    return _loop(run, resume=resume, show_progress=show_progress, on_step=on_step)
+
+
+def _loop(run: _Run, *, resume: bool, show_progress: bool, on_step) -> dict:
+    from tools.figures import walkway as figs  # noqa: PLC0415
+    from tools.recording.train import open_sink  # noqa: PLC0415
+
+    cfg, agent, start = run.cfg, run.agent, time.perf_counter()
+    bar = tqdm(total=cfg.episodes, initial=run.next_episode, desc="train", unit="ep",
+               disable=not show_progress, file=sys.stderr, dynamic_ncols=True)
+    sink = open_sink(run.out, run.config, resume=resume)
+    runner = EpisodeRunner(cfg, agent, sink, on_step=on_step, progress=bar)
+    complete = False
+    try:
+        with _sigterm_as_interrupt():
+            for episode in range(run.next_episode, cfg.episodes):
+                snapshot = agent.state_dict()
+                try:
+                    row = runner.run_episode(episode, rng_states=run.rng_states)
+                except KeyboardInterrupt:
+                    run.checkpoint(snapshot)   # redo this episode on resume
+                    raise
+                run.rng_states = None
+                run.rows.append(row)
+                run.next_episode = episode + 1
+                bar.set_postfix(G=f"{row['return_G']:.0f}", active="+".join(
+                    m[0] for m in row["active"]))
+                bar.update(1)
+                if run.next_episode % cfg.checkpoint_every == 0:
+                    run.checkpoint()
+        complete = run.next_episode >= cfg.episodes
+        run.checkpoint()
+    finally:
+        bar.close()
+        runner.close()
+        summary = summary_dict(run, complete=complete, elapsed_s=time.perf_counter() - start)
+        wio.write_json(run.out / "summary.json", summary)
+        if sink is not None:
+            sink.close()
+    figs.write_all(run.out, agent, summary)
+    return summary

@@ -1,0 +1,1 @@
+"""Figures written as PNG: the only part of walter that imports matplotlib."""
