@@ -22,6 +22,7 @@ from dm_control import mjcf
 from dm_control.locomotion.walkers import cmu_humanoid
 
 from avatar import gait
+from modules.frames import wrap_angle
 
 WALKER_GEOM_GROUP = 2
 """Geom group of every walker geom; the egocentric render disables it (and group 1)."""
@@ -80,12 +81,6 @@ class StepInfo:
     """(path_substeps + 1, 2) float64 world root ground positions, start to end."""
 
 
-def wrap_angle(angle_rad: float) -> float:
-    """Wrap an angle to (-pi, pi]."""
-    wrapped = (angle_rad + math.pi) % (2.0 * math.pi) - math.pi
-    return math.pi if wrapped == -math.pi else wrapped
-
-
 def _yaw_quat(yaw_rad: float) -> np.ndarray:
     return np.array([math.cos(yaw_rad / 2), 0.0, 0.0, math.sin(yaw_rad / 2)])
 
@@ -105,7 +100,7 @@ def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 _UP = np.array([0.0, 0.0, 1.0])
 
 
-def camera_rotation(forward_world: np.ndarray) -> np.ndarray:
+def look_rotation(forward_world: np.ndarray) -> np.ndarray:
     """(3, 3) world-from-camera rotation of a camera looking along ``forward_world``.
 
     MuJoCo camera axes: x right, y up, looking along -z; no roll (x stays horizontal).
@@ -347,7 +342,7 @@ class Avatar:
         """Set the eye camera's head-relative orientation so it looks along ``direction``."""
         a = self._addresses(physics)
         rot_head = physics.data.ptr.xmat[a.head_body].reshape(3, 3)
-        rot_local = rot_head.T @ camera_rotation(direction)
+        rot_local = rot_head.T @ look_rotation(direction)
         quat = np.empty(4)
         mujoco.mju_mat2Quat(quat, rot_local.reshape(-1))
         physics.model.ptr.cam_quat[a.camera] = quat

@@ -29,12 +29,10 @@ import numpy as np
 
 import credit
 from modules.activation import ActivationProtocol, Pool
+from modules.constants import MODULES, N_ACTIONS, N_STATES
 from modules.arbitration import TemperatureSchedule, sample_actions, softmax_probs
 from modules.sarsa import sarsa_update
 
-MODULES = ("litter", "obstacle", "walkway")
-N_STATES = 441
-N_ACTIONS = 5
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)

@@ -23,6 +23,8 @@ import functools
 
 import numpy as np
 
+from modules.frames import wrap_angle
+
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class ObjectBinsConfig:
@@ -95,13 +97,6 @@ def angle_edges(config: ObjectBinsConfig = ObjectBinsConfig()) -> np.ndarray:
     return np.linspace(-h, h, config.n_bins + 1)
 
 
-def wrap_angle(a) -> np.ndarray:
-    """Wrap radians to [-pi, pi); values already inside are returned bit-exact."""
-    a = np.asarray(a, float)
-    inside = (a >= -np.pi) & (a < np.pi)
-    return np.where(inside, a, (a + np.pi) % (2.0 * np.pi) - np.pi)
-
-
 def distance_bin(distance_m, config: ObjectBinsConfig = ObjectBinsConfig()) -> np.ndarray:
     """Log-distance bin (int, same shape) of distances >= 0 (inf allowed -> last bin)."""
     d = _finite(distance_m, "distance_m")
@@ -139,6 +134,7 @@ def offset_bin(offset_m, config: WalkwayBinsConfig = WalkwayBinsConfig()) -> np.
 def heading_bin(heading_rad, config: WalkwayBinsConfig = WalkwayBinsConfig()) -> np.ndarray:
     """Heading bin (int) of any angle (wrapped; +pi and -pi share bin 0)."""
     h = wrap_angle(_finite(heading_rad, "heading_rad"))
+    h = np.where(h == np.pi, -np.pi, h)  # the edges run over [-pi, pi): +pi is bin 0's -pi
     return _bin(h, _cached(heading_edges, config))
 
 

@@ -11,6 +11,7 @@ import math
 import numpy as np
 from dm_control import composer, mjcf
 
+from modules.frames import wrap_angle
 from scenes import layout as layout_lib
 from scenes.props import Prop, PropPool
 from scenes.spec import SceneSpec, load_spec
@@ -119,7 +120,7 @@ class SidewalkArena(composer.Arena):
                 size=[np.linalg.norm(d) / 2, half_w, half_t],
                 pos=[mid[0], mid[1], half_t], quat=_yaw_quat(yaw), **attrs))
         for i in range(1, len(pts) - 1):
-            if abs(layout_lib.wrap_angle(yaws[i] - yaws[i - 1])) > _BEND_EPS_RAD:
+            if abs(wrap_angle(yaws[i] - yaws[i - 1])) > _BEND_EPS_RAD:
                 self._pieces.append(self._walkway.worldbody.add(
                     "geom", name=f"bend_{i}", type="cylinder", size=[half_w, half_t],
                     pos=[pts[i][0], pts[i][1], half_t], **attrs))

@@ -13,7 +13,8 @@ import numpy as np
 from gymnasium import spaces
 
 from scenes.env import make_env
-from scenes.task import MODULES, TaskConfig
+from modules.constants import MODULES
+from scenes.task import TaskConfig
 
 
 class WalkwayGymEnv(gymnasium.Env):

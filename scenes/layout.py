@@ -18,6 +18,8 @@ import math
 
 import numpy as np
 
+from modules.frames import wrap_angle
+
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class LayoutConfig:
@@ -115,12 +117,6 @@ class Layout:
         pts = np.concatenate([self.centerline, self.litter_xy, self.obstacle_xy])
         pad = self.width_m / 2 + self.object_radius_m + margin_m
         return pts.min(axis=0) - pad, pts.max(axis=0) + pad
-
-
-def wrap_angle(angle_rad):
-    """Wrap angles (any shape) to (-pi, pi]."""
-    wrapped = np.mod(np.asarray(angle_rad, dtype=float) + np.pi, 2 * np.pi) - np.pi
-    return np.where(wrapped == -np.pi, np.pi, wrapped)
 
 
 def make_centerline(cfg: LayoutConfig, rng: np.random.Generator) -> np.ndarray:

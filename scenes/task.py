@@ -25,10 +25,9 @@ from dm_control import composer
 from dm_control.composer.observation import observable
 from dm_env import specs
 
+from modules.constants import ACTIONS_DEG, DEFAULT_REWARDS, MODULES, check_modules
 from scenes import layout as layout_lib
 
-MODULES = ("litter", "obstacle", "walkway")
-ACTIONS_DEG = (-15.0, -7.5, 0.0, 7.5, 15.0)
 _REMOVED_Z_M = -10.0
 _FOOTPRINT_HALF_HEIGHT_M = 0.9
 _HIDDEN_GROUP = 5
@@ -44,11 +43,11 @@ class TaskConfig:
     """Heading change of each discrete action, degrees, negative = turn right."""
     active_modules: tuple[str, ...] = MODULES
     """Modules whose rewards are summed into G at the start (change with set_active)."""
-    litter_reward: float = 4.0
+    litter_reward: float = DEFAULT_REWARDS["litter"]
     """Reward for each litter object intersected (the object is then removed)."""
-    obstacle_reward: float = 1.0
+    obstacle_reward: float = DEFAULT_REWARDS["obstacle"]
     """Reward for each step that intersects no obstacle (0 while intersecting)."""
-    walkway_reward: float = 0.8
+    walkway_reward: float = DEFAULT_REWARDS["walkway"]
     """Reward for each step that ends on the walkway."""
     object_field_deg: float = 180.0
     """The nearest-litter / nearest-obstacle ground truth ignores objects more than this
@@ -74,15 +73,6 @@ class TaskConfig:
         if self.image_width < 8 or self.image_height < 8:
             raise ValueError(f"image_width, image_height = {self.image_width}, "
                              f"{self.image_height}: must be >= 8")
-
-
-def check_modules(modules, field: str = "modules") -> tuple[str, ...]:
-    """Validate module names; returns them as a tuple in canonical order."""
-    modules = tuple(modules)
-    bad = [m for m in modules if m not in MODULES]
-    if bad or len(set(modules)) != len(modules):
-        raise ValueError(f"{field}={modules!r}: must be distinct names from {MODULES}")
-    return tuple(m for m in MODULES if m in modules)
 
 
 class WalkwayTask(composer.Task):

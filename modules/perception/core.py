@@ -27,12 +27,13 @@ from collections.abc import Callable, Mapping
 
 import numpy as np
 
+from modules.constants import MODULES
 from modules.discretize import object_state, walkway_state
+from modules.frames import ground_to_world, wrap_angle
 from modules.perception.gaze import GAZE_NAMES, make_gaze
 from modules.perception.tracking import ObjectTracker, TrackerConfig, WalkwayTracker
 from modules.vision.measurement import Measurement
 
-MODULES = ("litter", "obstacle", "walkway")
 OBJECT_CENTRE_Z_M = 0.25
 """Height of an object's centre (cylinders of height 0.5 m): where the eye looks."""
 
@@ -116,13 +117,6 @@ class PerceptionStep:
     """Eq. 11 losses per module ("uncertainty" gaze only)."""
     image: np.ndarray | None = None
     """The rendered frame (rendered mode), else None."""
-
-
-def ground_to_world(xyz_ground, avatar_xy, heading_rad: float) -> np.ndarray:
-    """(3,) world point of an avatar-ground-frame point, avatar at world xy (2,), yaw heading."""
-    p = np.asarray(xyz_ground, float)
-    c, s = np.cos(heading_rad), np.sin(heading_rad)
-    return np.array([avatar_xy[0] + c * p[0] - s * p[1], avatar_xy[1] + s * p[0] + c * p[1], p[2]])
 
 
 def _object_states(s: np.ndarray) -> np.ndarray:
@@ -222,7 +216,7 @@ class Perception:
         z = v + sd * self.rng.standard_normal(2)
         if name != "walkway":
             z[0] = abs(z[0])
-        z[1] = (z[1] + np.pi) % (2 * np.pi) - np.pi
+        z[1] = wrap_angle(z[1])
         cov = np.diag(np.maximum(sd, 1e-4) ** 2)  # never exactly 0: keeps S invertible
         return Measurement(value=z, covariance=cov, seen=True)
 

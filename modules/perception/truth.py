@@ -11,10 +11,9 @@ import dataclasses
 
 import numpy as np
 
+from modules.constants import TRUTH_KEYS
 from modules.discretize import object_state, walkway_state
 
-TRUTH_KEYS = {"litter": "nearest_litter", "obstacle": "nearest_obstacle", "walkway": "walkway"}
-"""Module name -> key of ``WalkwayTask.ground_truth`` / the env observation."""
 
 
 @dataclasses.dataclass(frozen=True)

@@ -20,6 +20,7 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 
 from modules import discretize as dz
+from modules.frames import wrap_angle
 from modules.vision.measurement import Measurement
 
 OBJECT_BANDS_M = ((0.0, 2.0), (2.0, 5.0), (5.0, 10.0), (10.0, 20.0), (20.0, np.inf))
@@ -62,9 +63,9 @@ def _metrics(kind, est, seen, truth, object_bins, walkway_bins, sigma=None) -> d
         out["bin_exact"] = out["bin_within_1"] = None
     if kind == "walkway":
         errs = {"offset_error_m": np.abs(e[:, 0] - t[:, 0]),
-                "heading_error_deg": np.rad2deg(np.abs(dz.wrap_angle(e[:, 1] - t[:, 1])))}
+                "heading_error_deg": np.rad2deg(np.abs(wrap_angle(e[:, 1] - t[:, 1])))}
     else:
-        errs = {"angle_error_deg": np.rad2deg(np.abs(dz.wrap_angle(e[:, 1] - t[:, 1]))),
+        errs = {"angle_error_deg": np.rad2deg(np.abs(wrap_angle(e[:, 1] - t[:, 1]))),
                 "distance_error_m": np.abs(e[:, 0] - t[:, 0]),
                 "distance_error_rel": np.abs(e[:, 0] - t[:, 0]) / np.maximum(t[:, 0], 1e-9)}
     for name, x in errs.items():
@@ -72,7 +73,7 @@ def _metrics(kind, est, seen, truth, object_bins, walkway_bins, sigma=None) -> d
         out[f"{name}_p90"] = _stat(x, 90)
     if sigma is not None:
         raw = np.abs(e - t)
-        raw[:, 1] = np.abs(dz.wrap_angle(e[:, 1] - t[:, 1]))
+        raw[:, 1] = np.abs(wrap_angle(e[:, 1] - t[:, 1]))
         z = raw / sigma[seen]
         names = ("offset", "heading") if kind == "walkway" else ("distance", "angle")
         for k, name in enumerate(names):

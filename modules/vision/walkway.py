@@ -28,6 +28,7 @@ from collections.abc import Mapping
 import cv2
 import numpy as np
 
+from modules.frames import wrap_angle
 from modules.vision.camera import backproject, backproject_jacobian, prepare_frame, project
 from modules.vision.measurement import Measurement
 
@@ -98,10 +99,6 @@ class WalkwayRoutineConfig:
                              f"min_edge_points={self.min_edge_points}")
 
 
-def _wrap(a):
-    return (np.asarray(a) + np.pi) % (2 * np.pi) - np.pi
-
-
 def edge_points(grey: np.ndarray, grass: np.ndarray):
     """Grey/grass boundary points: (u, v) (N, 2) pixels and grey-side unit steps (N, 2)."""
     pts, side = [], []
@@ -161,9 +158,9 @@ class WalkwayRoutine:
             return Measurement.not_seen(n_edge_points=len(p))
         theta, c_l, c_r, cov3, n_l, n_r = fit
         # choose the direction branch nearest the prior: heading = -theta
-        if abs(_wrap(-theta - heading_prior_rad)) > abs(_wrap(-(theta + np.pi) - heading_prior_rad)):
+        if abs(wrap_angle(-theta - heading_prior_rad)) > abs(wrap_angle(-(theta + np.pi) - heading_prior_rad)):
             theta, c_l, c_r, n_l, n_r = theta + np.pi, -c_r, -c_l, n_r, n_l
-        value = np.array([-(c_l + c_r) / 2.0, float(_wrap(-theta))])
+        value = np.array([-(c_l + c_r) / 2.0, float(wrap_angle(-theta))])
         a = np.array([[0.0, -0.5, -0.5], [-1.0, 0.0, 0.0]])
         cov2 = a @ cov3 @ a.T + np.diag([c.min_sigma_offset_m**2,
                                          np.deg2rad(c.min_sigma_heading_deg)**2])

@@ -2,8 +2,9 @@
 import numpy as np
 import pytest
 
-from modules.agent import (MODULES, N_ACTIONS, N_STATES, AgentConfig, ModularAgent,
-                           mean_estimate_on_paid, normalised_rms_error, reward_estimates)
+from modules.agent import (AgentConfig, ModularAgent, mean_estimate_on_paid, normalised_rms_error,
+                           reward_estimates)
+from modules.constants import MODULES, N_ACTIONS, N_STATES
 
 
 def make(learner="beta=0.1", seed=0, **kw):

@@ -48,6 +48,6 @@ def test_rendered_fixations_measure_the_truth():
 
 
 def _world(env, xyz):
-    from modules.perception.core import ground_to_world
+    from modules.frames import ground_to_world
     av = env.task.avatar
     return ground_to_world(xyz, av.xy(env.physics), av.heading_rad(env.physics))

@@ -1,5 +1,7 @@
 """Walkway routine on real MuJoCo renders with known offset and relative heading."""
 import numpy as np
+
+from modules.frames import wrap_angle
 import pytest
 from vision_scenes import Pose, SceneRenderer, scene_xml
 
@@ -70,7 +72,7 @@ def test_heading_prior_selects_the_direction_branch(scene):
     m0 = _measure(scene, pose)
     m1 = _measure(scene, pose, heading_prior_rad=np.pi)
     assert abs(np.rad2deg(m0.value[1]) - (-10.0)) < 1.0 and abs(m0.value[0] + 0.4) < 0.05
-    assert abs(np.rad2deg(dz.wrap_angle(m1.value[1] - np.deg2rad(170.0)))) < 1.0
+    assert abs(np.rad2deg(wrap_angle(m1.value[1] - np.deg2rad(170.0)))) < 1.0
     assert abs(m1.value[0] - 0.4) < 0.05
 
 

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from scenes.layout import (LayoutConfig, egocentric, generate_layout, make_centerline,
-                           nearest_object, on_walkway, walkway_pose, wrap_angle)
+                           nearest_object, on_walkway, walkway_pose)
 
 
 def _layout(seed, **kw):
@@ -81,11 +81,6 @@ def test_walkway_pose_and_on_walkway():
     pts = np.array([[5.0, 0.9], [5.0, 1.1], [-0.5, 0.0], [20.5, 10.0], [10.0, 0.0]])
     np.testing.assert_array_equal(on_walkway(line, 2.0, pts), [True, False, False, False, True])
     assert on_walkway(line, 2.0, np.array([5.0, -0.5])).shape == ()
-
-
-def test_wrap_angle_range():
-    w = wrap_angle(np.array([-math.pi, math.pi, 3 * math.pi, -0.1]))
-    np.testing.assert_allclose(w, [math.pi, math.pi, math.pi, -0.1])
 
 
 @pytest.mark.parametrize("kw", [dict(litter_count=(5, 3)), dict(width_m=0.0),

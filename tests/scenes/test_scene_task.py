@@ -7,7 +7,8 @@ import pytest
 from avatar.walker import AvatarConfig
 from scenes.env import make_env
 from scenes.layout import Layout
-from scenes.task import MODULES, TaskConfig
+from modules.constants import MODULES
+from scenes.task import TaskConfig
 
 STRAIGHT = 2  # action index of a 0 deg heading change
 

@@ -13,11 +13,11 @@ import os
 
 import numpy as np
 
+from modules.constants import ACTIONS_DEG, MODULES
+
 from tools.recording.sink import RerunSink
 from tools.recording.world import COLORS
 
-MODULES = ("litter", "obstacle", "walkway")
-ACTIONS_DEG = np.array([-15.0, -7.5, 0.0, 7.5, 15.0])
 STEP_S = 0.3
 SPEED_M_S = 1.2
 EYE_HEIGHT_M = 1.6

@@ -19,7 +19,8 @@ import time
 
 import numpy as np
 
-ACTIONS_DEG = (-15.0, -7.5, 0.0, 7.5, 15.0)
+from modules.constants import ACTIONS_DEG
+
 
 
 def register(sub) -> None:

@@ -51,7 +51,8 @@ def time_frames(args: argparse.Namespace) -> dict[str, list[float]]:
     from scenes import make_env  # noqa: PLC0415
     from scenes.spec import load_spec  # noqa: PLC0415
     from tools.bench.step import _bare_renderer  # noqa: PLC0415
-    from tools.experiments.eval_vision import EvalVisionConfig, choose_action, choose_gaze, ground_pose  # noqa: PLC0415
+    from tools.experiments.eval_vision import EvalVisionConfig, choose_action, choose_gaze  # noqa: PLC0415
+    from tools.experiments.render import camera_in_ground  # noqa: PLC0415
 
     env = make_env(load_spec(args.preset), seed=args.seed)
     env.reset()
@@ -66,7 +67,7 @@ def time_frames(args: argparse.Namespace) -> dict[str, list[float]]:
         env.step(choose_action(env, rng))
         choose_gaze(env, rng, cfg)
         rgb, k = ego.render(), ego.intrinsics()
-        pose = ground_pose(ego, avatar, physics)
+        pose = camera_in_ground(ego, avatar, physics)
         fns = {"render (bare)": bare, "ego render": ego.render,
                **{name: (lambda n=name: vision.measure(n, rgb, k, *pose))
                   for name in ("litter", "obstacle", "walkway")},

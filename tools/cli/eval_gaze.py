@@ -20,14 +20,13 @@ import numpy as np
 from tqdm import tqdm
 
 from modules.arbitration import softmax_probs
+from modules.constants import MODULES, TRUTH_KEYS
 from modules.perception.gaze import GAZE_NAMES
 from modules.perception.core import Perception, PerceptionConfig
 from tools.experiments import io as wio
 from tools.cli.args import add_dataclass_args, dataclass_from_args
 from tools.experiments.stats import mean_ci95
 
-MODULES = ("litter", "obstacle", "walkway")
-TRUTH_KEYS = {"litter": "nearest_litter", "obstacle": "nearest_obstacle", "walkway": "walkway"}
 METRICS = ("reward_per_step", "litter_per_episode", "obstacle_hits_per_episode",
            "on_walkway_fraction")
 DEFAULT_OUT = "runs/eval_gaze"

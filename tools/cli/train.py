@@ -4,7 +4,7 @@ from __future__ import annotations
 import dataclasses
 import math
 
-from modules.agent import MODULES
+from modules.constants import MODULES
 from tools.cli.args import add_dataclass_args, dataclass_from_args
 from tools.experiments.train import TrainConfig, train
 

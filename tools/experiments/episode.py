@@ -12,7 +12,8 @@ import math
 
 import numpy as np
 
-from modules.agent import MODULES, ModularAgent, reward_estimates
+from modules.agent import ModularAgent, reward_estimates
+from modules.constants import MODULES
 from scenes.task import TaskConfig
 from tools.experiments import runstate as ts
 from modules.perception.truth import make_perception, truth_from_observation

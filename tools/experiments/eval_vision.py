@@ -24,11 +24,13 @@ import time
 import numpy as np
 from tqdm import tqdm
 
+from modules.constants import ACTIONS_DEG as CONSTANT_ACTIONS_DEG
+from tools.experiments.render import camera_in_ground
 from modules.vision import ROUTINE_NAMES, VisualRoutines, evaluate_arrays
 
 GAZE_MODES = ("ahead", "fixate", "random")
 OBJECTS = ("litter", "obstacle")
-ACTIONS_DEG = np.array([-15.0, -7.5, 0.0, 7.5, 15.0])
+ACTIONS_DEG = np.array(CONSTANT_ACTIONS_DEG)
 FOV_HALF_DEG = 50.0
 NEAR_M = 10.0
 GROUND_TRUTH = ("objects: the nearest object of the class with >= 1 pixel in a segmentation "
@@ -84,16 +86,6 @@ class EvalVisionConfig:
                              "in [0, 1] with a sum <= 1")
         if self.sheet_frames < 1:
             raise ValueError(f"sheet_frames={self.sheet_frames!r}: must be an integer >= 1")
-
-
-def ground_pose(cam, avatar, physics) -> tuple[np.ndarray, np.ndarray]:
-    """Camera position (3,) and ground-from-camera rotation (3, 3) in the avatar ground
-    frame (origin root on z = 0, x heading, y left, z up)."""
-    pos_w, rot_w = cam.pose_world()
-    xy, h = avatar.xy(physics), avatar.heading_rad(physics)
-    c, s = np.cos(h), np.sin(h)
-    g_from_w = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
-    return g_from_w @ (pos_w - np.r_[xy, 0.0]), g_from_w @ rot_w
 
 
 def prop_geoms(env, kind: str) -> tuple[np.ndarray, np.ndarray]:
@@ -294,7 +286,7 @@ def _measure(vision: VisualRoutines, cam, env, cost: dict) -> tuple[np.ndarray, 
     t0 = time.perf_counter()
     rgb = cam.render()
     t1 = time.perf_counter()
-    pose = ground_pose(cam, env.task.avatar, env.physics)
+    pose = camera_in_ground(cam, env.task.avatar, env.physics)
     k = cam.intrinsics()
     ms = vision.measure_all(rgb, k, *pose)
     t2 = time.perf_counter()

@@ -4,20 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from modules.perception.core import ground_to_world
+from modules.frames import ground_to_world, pose_in_ground
 
 
-def _yaw_matrix(heading_rad: float) -> np.ndarray:
-    c, s = np.cos(heading_rad), np.sin(heading_rad)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-
-
-def camera_in_ground(ego, avatar_xy: np.ndarray, heading_rad: float) -> tuple[np.ndarray, np.ndarray]:
+def camera_in_ground(ego, avatar, physics) -> tuple[np.ndarray, np.ndarray]:
     """EgoCamera pose (position (3,), R ground-from-camera (3, 3)) in the avatar ground frame."""
-    pos_w, rot_w = ego.pose_world()
-    ground_from_world = _yaw_matrix(heading_rad).T
-    offset = np.array([avatar_xy[0], avatar_xy[1], 0.0])
-    return ground_from_world @ (pos_w - offset), ground_from_world @ rot_w
+    return pose_in_ground(*ego.pose_world(), avatar.xy(physics), avatar.heading_rad(physics))
 
 
 def make_render_fn(env, ego):
@@ -37,7 +29,7 @@ def make_render_fn(env, ego):
         xy, heading = avatar.xy(physics), avatar.heading_rad(physics)
         avatar.look_at(physics, ground_to_world(target_ground_xyz, xy, heading))
         rgb = ego.render()
-        pos, rot = camera_in_ground(ego, xy, heading)
+        pos, rot = pose_in_ground(*ego.pose_world(), xy, heading)
         return rgb, ego.intrinsics(), pos, rot
 
     return render_fn

@@ -21,12 +21,11 @@ from pathlib import Path
 
 import numpy as np
 
-from modules.agent import MODULES
+from modules.constants import DEFAULT_REWARDS, MODULES
 from tools.experiments import io as wio
 
 INIT_STREAM = 2**31 - 1
 """Second SeedSequence word of the initial-table stream (never an episode index)."""
-DEFAULT_REWARDS = {"litter": 4.0, "obstacle": 1.0, "walkway": 0.8}
 CHECKPOINT = "checkpoint.npz"
 # config fields that may differ on --resume (everything else must match the run)
 RESUMABLE_CHANGES = ("episodes",)

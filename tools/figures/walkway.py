@@ -15,7 +15,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.colors import ListedColormap  # noqa: E402
 
-from modules.agent import MODULES, ModularAgent  # noqa: E402
+from modules.agent import ModularAgent  # noqa: E402
+from modules.constants import MODULES  # noqa: E402
 from modules.discretize import angle_edges, heading_edges, offset_edges  # noqa: E402
 from tools.figures.common import save  # noqa: E402
 from tools.experiments.stats import moving_average  # noqa: E402

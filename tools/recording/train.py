@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from modules.agent import MODULES
+from modules.constants import MODULES
 
 
 def open_sink(out: Path, config: dict, *, resume: bool):
