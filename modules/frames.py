@@ -9,15 +9,15 @@ import numpy as np
 
 
 def wrap_angle(angle_rad):
-    """Wrap radians (any shape) to (-pi, pi]; values already inside come back bit-exact.
+    """Wrap radians (any shape) to (-pi, pi]: an object straight behind is at +pi.
 
-    An object straight behind is at +pi (left positive). Returns a float for a scalar
-    input, else an ndarray.
+    Values already inside come back bit-exact (bin edges stay edges). Returns a float for
+    a scalar input, else an ndarray.
     """
     a = np.asarray(angle_rad, float)
-    inside = (a > -np.pi) & (a <= np.pi)
-    wrapped = np.pi - (np.pi - a) % (2.0 * np.pi)
-    out = np.where(inside, a, wrapped)
+    wrapped = np.mod(a + np.pi, 2.0 * np.pi) - np.pi
+    wrapped = np.where(wrapped == -np.pi, np.pi, wrapped)
+    out = np.where((a > -np.pi) & (a <= np.pi), a, wrapped)
     return float(out) if out.ndim == 0 else out
 
 

@@ -15,6 +15,7 @@ def test_wrap_angle_range_and_hand_values():
 def test_wrap_angle_keeps_values_inside_bit_exact():
     a = np.random.default_rng(0).uniform(-math.pi, math.pi, 1000)[1:]
     assert np.array_equal(wrap_angle(a), a)
+    np.testing.assert_allclose(wrap_angle(a + 4 * math.pi), a, rtol=0, atol=1e-13)
 
 
 def test_ground_to_world_and_back():
