@@ -11,6 +11,7 @@ import math
 import numpy as np
 from dm_control import composer, mjcf
 
+from modules.errors import UserError
 from modules.frames import wrap_angle
 from scenes import layout as layout_lib
 from scenes.props import Prop, PropPool
@@ -64,8 +65,8 @@ class SidewalkArena(composer.Arena):
         self._fixed_layout: layout_lib.Layout | None = None
         try:
             self.regenerate(np.random.RandomState(self._spec.seed))
-        except ValueError as exc:  # e.g. objects that cannot be placed: name the spec
-            raise ValueError(f"{self._spec.path}: {exc}") from None
+        except UserError as exc:  # e.g. objects that cannot be placed: name the spec
+            raise UserError(f"{self._spec.path}: {exc}") from None
 
     # --- regeneration ----------------------------------------------------------------
     def regenerate(self, random_state: np.random.RandomState) -> None:

@@ -19,6 +19,7 @@ import math
 import numpy as np
 
 from modules.frames import wrap_angle
+from modules.errors import UserError
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -60,28 +61,28 @@ class LayoutConfig:
         for name in ("length_m", "width_m", "segment_length_m", "object_radius_m"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
-                raise ValueError(f"{name}={value!r}: must be a finite number > 0")
+                raise UserError(f"{name}={value!r}: must be a finite number > 0")
         for name in ("max_turn_deg", "max_heading_deg", "band_m", "start_clear_m",
                      "end_margin_m", "start_along_m"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
-                raise ValueError(f"{name}={value!r}: must be a finite number >= 0")
+                raise UserError(f"{name}={value!r}: must be a finite number >= 0")
         if self.max_heading_deg >= 90:
-            raise ValueError(f"max_heading_deg={self.max_heading_deg!r}: must be < 90")
+            raise UserError(f"max_heading_deg={self.max_heading_deg!r}: must be < 90")
         for name in ("litter_count", "obstacle_count"):
             lo_hi = getattr(self, name)
             if (len(lo_hi) != 2 or not all(isinstance(v, (int, np.integer)) for v in lo_hi)
                     or lo_hi[0] < 0 or lo_hi[0] > lo_hi[1]):
-                raise ValueError(f"{name}={lo_hi!r}: must be [min, max] integers "
+                raise UserError(f"{name}={lo_hi!r}: must be [min, max] integers "
                                  "with 0 <= min <= max")
         if self.min_separation_m < 2 * self.object_radius_m:
-            raise ValueError(f"min_separation_m={self.min_separation_m!r}: must be >= "
+            raise UserError(f"min_separation_m={self.min_separation_m!r}: must be >= "
                              f"2 x object_radius_m = {2 * self.object_radius_m}")
         if self.start_along_m + self.start_clear_m + self.end_margin_m >= self.length_m:
-            raise ValueError(f"length_m={self.length_m!r}: must exceed start_along_m + "
+            raise UserError(f"length_m={self.length_m!r}: must exceed start_along_m + "
                              "start_clear_m + end_margin_m")
         if abs(self.start_offset_m) > self.band_m + self.width_m:
-            raise ValueError(f"start_offset_m={self.start_offset_m!r}: must be within "
+            raise UserError(f"start_offset_m={self.start_offset_m!r}: must be within "
                              "+-(band_m + width_m)")
 
 
@@ -164,7 +165,7 @@ def _place_objects(cfg: LayoutConfig, centerline: np.ndarray, n: int,
     while len(placed) < n:
         attempts += 1
         if attempts > 200 * max(n, 1):
-            raise ValueError(
+            raise UserError(
                 f"cannot place {n} objects {cfg.min_separation_m} m apart in a "
                 f"{hi - lo:.1f} m x {2 * cfg.band_m} m band: lower the counts or "
                 "min_separation_m, or widen band_m")

@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from scenes.layout import LayoutConfig
+from modules.errors import UserError
 
 ASSETS_DIR = Path(__file__).resolve().parent.parent / "assets"
 PRESETS_DIR = ASSETS_DIR / "presets"
@@ -87,7 +88,7 @@ def resolve_spec_path(spec: str | Path) -> Path:
         return PRESETS_DIR / f"{text}.toml"
     path = Path(text)
     if not path.is_file():
-        raise ValueError(f"scene spec {text!r}: no such file and not a preset; "
+        raise UserError(f"scene spec {text!r}: no such file and not a preset; "
                          f"presets: {', '.join(preset_names())}")
     return path
 
@@ -111,7 +112,7 @@ def _read_fields(path: Path, data: dict) -> tuple[dict, dict]:
     for key, value in data.items():
         if isinstance(value, dict):
             if key not in _SCHEMA or key == "":
-                raise ValueError(f"{path}: [{key}]: unknown section; allowed: "
+                raise UserError(f"{path}: [{key}]: unknown section; allowed: "
                                  f"{', '.join(s for s in _SCHEMA if s)}")
             items = [(f"[{key}] {k}", key, k, v) for k, v in value.items()]
         else:
@@ -120,13 +121,13 @@ def _read_fields(path: Path, data: dict) -> tuple[dict, dict]:
             schema = _SCHEMA[section]
             if name not in schema:
                 where = f"[{section}]" if section else "the top level"
-                raise ValueError(f"{path}: {label}: unknown key; allowed in {where}: "
+                raise UserError(f"{path}: {label}: unknown key; allowed in {where}: "
                                  f"{', '.join(schema)}")
             field, kind = schema[name]
             if not _check_type(val, kind):
-                raise ValueError(f"{path}: {label} = {val!r}: wrong type; allowed: {_ALLOWED[kind]}")
+                raise UserError(f"{path}: {label} = {val!r}: wrong type; allowed: {_ALLOWED[kind]}")
             if kind == "range" and not 0 <= val[0] <= val[1]:
-                raise ValueError(f"{path}: {label} = {val!r}: empty range (min > max) or "
+                raise UserError(f"{path}: {label} = {val!r}: empty range (min > max) or "
                                  f"negative; allowed: {_ALLOWED[kind]}")
             if section == "templates":
                 templates[name] = val
@@ -143,7 +144,7 @@ def _resolve_template(path: Path, kind: str, text: str) -> Path:
                                                                  ASSETS_DIR / candidate)):
         if base.is_file():
             return base
-    raise ValueError(f"{path}: [templates] {kind} = {text!r}: no such file (relative paths "
+    raise UserError(f"{path}: [templates] {kind} = {text!r}: no such file (relative paths "
                      f"are looked up beside the spec, then in {ASSETS_DIR}); allowed: an MJCF file")
 
 
@@ -159,15 +160,15 @@ def validate_template(kind: str, template: Path, where: str = "") -> None:
         mujoco.MjModel.from_xml_string(model.to_xml_string(), model.get_assets())
     except Exception as exc:  # parse, schema and compile errors all mean "not valid MJCF"
         first = " ".join(str(exc).split())[:200]
-        raise ValueError(f"{label}: not valid MJCF ({type(exc).__name__}: {first}); "
+        raise UserError(f"{label}: not valid MJCF ({type(exc).__name__}: {first}); "
                          "allowed: an MJCF file MuJoCo compiles") from None
     geom_name, geom_type = TEMPLATE_NEEDS[kind]
     geom = model.find("geom", geom_name)
     if geom is None:
-        raise ValueError(f"{label}: has no geom named {geom_name!r}; allowed: a template "
+        raise UserError(f"{label}: has no geom named {geom_name!r}; allowed: a template "
                          f"with a geom name=\"{geom_name}\"" + (f" type=\"{geom_type}\"" if geom_type else ""))
     if geom_type and (geom.type or "sphere") != geom_type:
-        raise ValueError(f"{label}: geom {geom_name!r} has type {geom.type!r}; allowed: "
+        raise UserError(f"{label}: geom {geom_name!r} has type {geom.type!r}; allowed: "
                          f"type=\"{geom_type}\"")
 
 
@@ -177,7 +178,7 @@ def load_spec(spec: str | Path, *, check_templates: bool = True) -> SceneSpec:
     try:
         data = tomllib.loads(path.read_text())
     except tomllib.TOMLDecodeError as exc:
-        raise ValueError(f"{path}: not valid TOML ({exc})") from None
+        raise UserError(f"{path}: not valid TOML ({exc})") from None
     top, rest = _read_fields(path, data)
     try:
         layout = LayoutConfig(**rest["layout"])
@@ -187,7 +188,7 @@ def load_spec(spec: str | Path, *, check_templates: bool = True) -> SceneSpec:
             for key, (field, _) in keys.items():
                 if field and msg.startswith(f"{field}="):
                     msg = f"[{section}] {key}" + msg[len(field):]
-        raise ValueError(f"{path}: {msg}") from None
+        raise UserError(f"{path}: {msg}") from None
     templates = {k: _resolve_template(path, k, v) for k, v in rest["templates"].items()}
     if check_templates:
         for kind, template in templates.items():

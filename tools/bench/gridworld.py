@@ -12,6 +12,7 @@ import numpy as np
 
 from scenes import gridworld as gw
 from tools.experiments.gridworld import DEFAULT_LEARNERS, GridLearners, GridRunConfig
+from modules.errors import UserError
 
 
 def register(sub) -> None:
@@ -38,7 +39,7 @@ def _bare_world(cfg: gw.GridWorldConfig, runs: int, steps: int) -> float:
 
 def run(args) -> int:
     if args.runs < 1 or args.episodes < 1:
-        raise ValueError(f"--runs {args.runs} --episodes {args.episodes}: both must be >= 1")
+        raise UserError(f"--runs {args.runs} --episodes {args.episodes}: both must be >= 1")
     cfg = GridRunConfig(episodes=args.episodes, eval_points=2)
     runs = [(DEFAULT_LEARNERS[i % len(DEFAULT_LEARNERS)], i) for i in range(args.runs)]
     batch = GridLearners(cfg, runs)

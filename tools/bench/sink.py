@@ -14,6 +14,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from modules.errors import UserError
 
 
 def register(sub) -> None:
@@ -85,9 +86,9 @@ def time_render(tiny, steps: list[dict]) -> float:
 
 def run(args) -> int:
     if args.steps < 10:
-        raise ValueError(f"--steps {args.steps}: must be >= 10")
+        raise UserError(f"--steps {args.steps}: must be >= 10")
     if min(args.image_every) < 1:
-        raise ValueError(f"--image-every {args.image_every}: each must be >= 1")
+        raise UserError(f"--image-every {args.image_every}: each must be >= 1")
     from tools.bench.demo import TinyScene, intrinsics, make_scene
 
     rng = np.random.default_rng(0)

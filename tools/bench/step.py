@@ -20,6 +20,7 @@ import time
 import numpy as np
 
 from modules.constants import ACTIONS_DEG
+from modules.errors import UserError
 
 
 
@@ -98,7 +99,7 @@ def _bare_renderer(physics, avatar, width: int, height: int, fast: bool = True):
 
 def run(args: argparse.Namespace) -> int:
     if args.steps < 1 or args.props < 0 or args.width < 1 or args.height < 1:
-        raise ValueError(f"steps={args.steps}, props={args.props}, width={args.width}, "
+        raise UserError(f"steps={args.steps}, props={args.props}, width={args.width}, "
                          f"height={args.height}: steps, width, height must be >= 1, props >= 0")
     from avatar.camera import EgoCamera  # noqa: PLC0415
 

@@ -18,6 +18,7 @@ from modules.agent import ModularAgent
 from tools.experiments import runstate as ts
 from tools.experiments.train import TrainConfig
 from tools.experiments.episode import EpisodeRunner
+from modules.errors import UserError
 
 
 def register(sub) -> None:
@@ -74,11 +75,11 @@ def time_mode(mode: str, steps: int, scene: str = "default") -> dict:
 
 def run(args) -> int:
     if args.steps < 3:
-        raise ValueError(f"--steps {args.steps}: must be >= 3")
+        raise UserError(f"--steps {args.steps}: must be >= 3")
     modes = [m.strip() for m in args.modes.split(",") if m.strip()]
     bad = [m for m in modes if m not in ("truth", "privileged", "rendered")]
     if bad or not modes:
-        raise ValueError(f"--modes {args.modes!r}: choose from truth, privileged, rendered")
+        raise UserError(f"--modes {args.modes!r}: choose from truth, privileged, rendered")
     results = {m: time_mode(m, args.steps, args.scene) for m in modes}
     base = results[modes[0]]["step_ms"]
     print(f"walter train, scene {args.scene!r}, {args.steps} decision steps per mode "

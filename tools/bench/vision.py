@@ -17,6 +17,7 @@ import statistics
 import time
 
 import numpy as np
+from modules.errors import UserError
 
 ROWS = ("render (bare)", "ego render", "litter", "obstacle", "walkway", "all three")
 
@@ -36,12 +37,12 @@ def register(sub) -> None:
 
 def _check(args: argparse.Namespace) -> None:
     if args.frames < 1 or args.frames > 325 or args.repeats < 1:
-        raise ValueError(f"frames={args.frames}, repeats={args.repeats}: frames must be in "
+        raise UserError(f"frames={args.frames}, repeats={args.repeats}: frames must be in "
                          "[1, 325], repeats >= 1")
     if not (8 <= args.width <= 1280 and 8 <= args.height <= 960):
-        raise ValueError(f"width={args.width}, height={args.height}: must be in [8, 1280] x [8, 960]")
+        raise UserError(f"width={args.width}, height={args.height}: must be in [8, 1280] x [8, 960]")
     if args.seed < 0:
-        raise ValueError(f"seed={args.seed}: must be >= 0")
+        raise UserError(f"seed={args.seed}: must be >= 0")
 
 
 def time_frames(args: argparse.Namespace) -> dict[str, list[float]]:

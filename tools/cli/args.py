@@ -14,6 +14,8 @@ import textwrap
 import typing
 from typing import Any
 
+from modules.errors import UserError
+
 
 class OneLineParser(argparse.ArgumentParser):
     """An ``ArgumentParser`` whose usage errors are one line on stderr and exit status 2."""
@@ -95,10 +97,13 @@ def _comma_list(elem: type):
 def dataclass_from_args(cls: type, args: argparse.Namespace, **overrides: Any):
     """Build ``cls`` from the options the user gave; the rest keep their defaults.
 
-    ``__post_init__`` validation errors (``ValueError``) propagate to the CLI, which
-    prints them as one line and exits with status 2.
+    ``__post_init__`` validation errors (``ValueError``, naming the field) become
+    ``UserError``: the CLI prints them as one line and exits with status 2.
     """
     names = {f.name for f in dataclasses.fields(cls)}
     given = {k: v for k, v in vars(args).items() if k in names}
     given.update(overrides)
-    return cls(**given)
+    try:
+        return cls(**given)
+    except ValueError as exc:
+        raise UserError(str(exc)) from exc

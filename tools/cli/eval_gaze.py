@@ -26,6 +26,7 @@ from modules.perception.core import Perception, PerceptionConfig
 from tools.experiments import io as wio
 from tools.cli.args import add_dataclass_args, dataclass_from_args
 from tools.experiments.stats import mean_ci95
+from modules.errors import UserError
 
 METRICS = ("reward_per_step", "litter_per_episode", "obstacle_hits_per_episode",
            "on_walkway_fraction")
@@ -64,35 +65,35 @@ class EvalGazeConfig:
     def __post_init__(self):
         for f in ("episodes", "episode_steps", "n_samples", "train_episodes", "fixation_frames"):
             if int(getattr(self, f)) < 1:
-                raise ValueError(f"{f}={getattr(self, f)!r}: must be an integer >= 1")
+                raise UserError(f"{f}={getattr(self, f)!r}: must be an integer >= 1")
         if not self.seeds or len(set(self.seeds)) != len(self.seeds) or min(self.seeds) < 0:
-            raise ValueError(f"seeds={self.seeds!r}: must be distinct integers >= 0")
+            raise UserError(f"seeds={self.seeds!r}: must be distinct integers >= 0")
         if not self.noise or not all(math.isfinite(n) and n >= 0 for n in self.noise):
-            raise ValueError(f"noise={self.noise!r}: must be finite numbers >= 0")
+            raise UserError(f"noise={self.noise!r}: must be finite numbers >= 0")
         bad = [s for s in self.schedulers if s not in GAZE_NAMES]
         if bad or not self.schedulers or len(set(self.schedulers)) != len(self.schedulers):
-            raise ValueError(f"schedulers={self.schedulers!r}: must be distinct names from "
+            raise UserError(f"schedulers={self.schedulers!r}: must be distinct names from "
                              f"{', '.join(GAZE_NAMES)}")
         if self.expectation not in ("samples", "mean"):
-            raise ValueError(f"expectation={self.expectation!r}: must be samples or mean")
+            raise UserError(f"expectation={self.expectation!r}: must be samples or mean")
         if self.perception not in ("privileged", "rendered"):
-            raise ValueError(f"perception={self.perception!r}: must be privileged or rendered")
+            raise UserError(f"perception={self.perception!r}: must be privileged or rendered")
         if not (math.isfinite(self.tau) and self.tau > 0):
-            raise ValueError(f"tau={self.tau!r}: must be a finite number > 0")
+            raise UserError(f"tau={self.tau!r}: must be a finite number > 0")
 
 
 def load_policy(run_dir) -> np.ndarray:
     """Q tables (3, 441, 5) of modules (litter, obstacle, walkway) from RUN_DIR/checkpoint.npz."""
     path = Path(run_dir) / "checkpoint.npz"
     if not path.is_file():
-        raise ValueError(f"--policy {str(run_dir)!r}: no checkpoint.npz in it (a walter train run)")
+        raise UserError(f"--policy {str(run_dir)!r}: no checkpoint.npz in it (a walter train run)")
     try:
         with np.load(path, allow_pickle=False) as data:
             q = np.array(data["q"], float)
     except (OSError, KeyError, ValueError) as exc:
-        raise ValueError(f"--policy {str(path)!r}: unreadable checkpoint ({exc})") from None
+        raise UserError(f"--policy {str(path)!r}: unreadable checkpoint ({exc})") from None
     if q.shape != (3, 441, 5) or not np.all(np.isfinite(q)):
-        raise ValueError(f"--policy {str(path)!r}: q has shape {q.shape}, expected finite (3, 441, 5)")
+        raise UserError(f"--policy {str(path)!r}: q has shape {q.shape}, expected finite (3, 441, 5)")
     return q
 
 

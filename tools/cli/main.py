@@ -10,6 +10,7 @@ import importlib
 import os
 import sys
 
+from modules.errors import UserError
 from tools.cli.args import OneLineParser
 
 # name -> module defining register(subparsers)
@@ -47,7 +48,7 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         sys.stderr.write("walter: interrupted\n")
         return 130
-    except (ValueError, OSError) as exc:
+    except UserError as exc:  # bad input: one line; anything else is a bug with a traceback
         if os.environ.get("WALTER_DEBUG"):
             raise
         msg = " ".join(str(exc).split())

@@ -17,6 +17,7 @@ import tempfile
 import warnings
 from pathlib import Path
 from urllib.parse import quote
+from modules.errors import UserError
 
 
 
@@ -44,11 +45,11 @@ def resolve_recording(run: str | os.PathLike) -> Path:
     if path.is_dir():
         path = path / "run.rrd"
         if not path.is_file():
-            raise ValueError(f"{str(run)!r}: run folder has no run.rrd")
+            raise UserError(f"{str(run)!r}: run folder has no run.rrd")
     elif not path.exists():
-        raise ValueError(f"{str(run)!r}: no such run folder or .rrd file")
+        raise UserError(f"{str(run)!r}: no such run folder or .rrd file")
     if path.suffix != ".rrd":
-        raise ValueError(f"{str(path)!r}: not an .rrd file")
+        raise UserError(f"{str(path)!r}: not an .rrd file")
     from tools.recording.read import read_rrd   # rerun: imported only when replaying
     read_rrd(path)  # raises a one-line ValueError when corrupt
     return path
@@ -79,7 +80,7 @@ def write_episode(src: Path, episode: int, dst_dir: Path) -> list[Path]:
                 kept_rows += batch.num_rows
                 chunks.extend(rr.chunk.Chunk.from_record_batch(batch, entity_path=chunk.entity_path))
     if kept_rows == 0:
-        raise ValueError(f"--episode {episode}: {str(src)!r} has no rows in that episode")
+        raise UserError(f"--episode {episode}: {str(src)!r} has no rows in that episode")
     rrd = dst_dir / f"{src.stem}.episode{episode}.rrd"
     rr.chunk.LazyChunkStream.from_iter(chunks).write_rrd(
         rrd, application_id=store.application_id, recording_id=store.recording_id)
@@ -154,9 +155,9 @@ def _stop_on_signals() -> dict:
 def run(args) -> int:
     for name in ("port", "web_port"):
         if not 1 <= getattr(args, name) <= 65535:
-            raise ValueError(f"--{name.replace('_', '-')} {getattr(args, name)}: must be in 1..65535")
+            raise UserError(f"--{name.replace('_', '-')} {getattr(args, name)}: must be in 1..65535")
     if args.episode is not None and args.episode < 0:
-        raise ValueError(f"--episode {args.episode}: must be >= 0")
+        raise UserError(f"--episode {args.episode}: must be >= 0")
     path = resolve_recording(args.run)
     web = args.web or not has_display()
     with tempfile.TemporaryDirectory(prefix="walter-replay-") as tmp:

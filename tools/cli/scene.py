@@ -5,6 +5,7 @@ import json
 from pathlib import Path
 
 from tools.cli.args import OneLineParser
+from modules.errors import UserError
 
 
 def register(sub) -> None:
@@ -51,9 +52,9 @@ def run_build(args) -> int:
     from tools.experiments.io import prepare_out_dir, write_bytes, write_json, write_text  # noqa: PLC0415
 
     if args.seed is not None and args.seed < 0:
-        raise ValueError(f"--seed {args.seed}: must be an integer >= 0")
+        raise UserError(f"--seed {args.seed}: must be an integer >= 0")
     if min(args.ego_width, args.ego_height) < 8 or max(args.ego_width, args.ego_height) > 1280:
-        raise ValueError(f"--ego-width/--ego-height {args.ego_width}x{args.ego_height}: "
+        raise UserError(f"--ego-width/--ego-height {args.ego_width}x{args.ego_height}: "
                          "must be in [8, 1280]")
     spec = load_spec(args.spec)
     seed = spec.seed if args.seed is None else args.seed

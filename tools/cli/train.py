@@ -7,6 +7,7 @@ import math
 from modules.constants import MODULES
 from tools.cli.args import add_dataclass_args, dataclass_from_args
 from tools.experiments.train import TrainConfig, train
+from modules.errors import UserError
 
 DEFAULT_OUT = "runs/train"
 
@@ -34,11 +35,11 @@ def _given(args) -> dict:
 def run(args) -> int:
     if args.resume is not None:
         if args.out is not None and args.out != args.resume:
-            raise ValueError(f"--out {args.out!r} with --resume {args.resume!r}: a resumed run "
+            raise UserError(f"--out {args.out!r} with --resume {args.resume!r}: a resumed run "
                              "writes into its own folder; drop --out")
         extra = sorted(k for k in _given(args) if k != "episodes")
         if extra:
-            raise ValueError(f"--resume takes the run's saved config; only --episodes may be "
+            raise UserError(f"--resume takes the run's saved config; only --episodes may be "
                              f"given, not --{extra[0].replace('_', '-')}")
         cfg = None
         if "episodes" in _given(args):

@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from tools.experiments.stats import mean_ci95
+from modules.errors import UserError
 
 TASKS = (
     ("litter_collected", "litter", "litter collected / episode"),
@@ -43,7 +44,7 @@ def load_summary(run_dir) -> dict:
         summary = json.loads(path.read_text())
         summary["episodes"], summary["config"]   # noqa: B018 - shape check
     except (OSError, ValueError, KeyError, TypeError) as exc:
-        raise ValueError(f"run {str(run_dir)!r}: no usable summary.json ({exc})") from None
+        raise UserError(f"run {str(run_dir)!r}: no usable summary.json ({exc})") from None
     return summary
 
 
@@ -79,11 +80,11 @@ def behaviour(rows: list[dict]) -> dict[str, dict]:
 def compare(run_dirs, *, window: int = 100, labels=None) -> dict:
     """{label: {"config": ..., "groups": {group: behaviour}, "reward_estimates": ...}}."""
     if window < 1:
-        raise ValueError(f"window={window!r}: must be an integer >= 1")
+        raise UserError(f"window={window!r}: must be an integer >= 1")
     run_dirs = list(run_dirs)
     labels = list(labels) if labels else [Path(r).name for r in run_dirs]
     if len(labels) != len(run_dirs):
-        raise ValueError(f"labels={labels!r}: need one label per run ({len(run_dirs)})")
+        raise UserError(f"labels={labels!r}: need one label per run ({len(run_dirs)})")
     out = {}
     for label, run in zip(labels, run_dirs):
         s = load_summary(run)

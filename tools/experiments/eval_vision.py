@@ -27,6 +27,7 @@ from tqdm import tqdm
 from modules.constants import ACTIONS_DEG as CONSTANT_ACTIONS_DEG
 from tools.experiments.render import camera_in_ground
 from modules.vision import ROUTINE_NAMES, VisualRoutines, evaluate_arrays
+from modules.errors import UserError
 
 GAZE_MODES = ("ahead", "fixate", "random")
 OBJECTS = ("litter", "obstacle")
@@ -71,21 +72,21 @@ class EvalVisionConfig:
 
     def __post_init__(self) -> None:
         if self.scenes < 1:
-            raise ValueError(f"scenes={self.scenes!r}: must be an integer >= 1")
+            raise UserError(f"scenes={self.scenes!r}: must be an integer >= 1")
         if not 1 <= self.frames <= 325:
-            raise ValueError(f"frames={self.frames!r}: must be an integer in [1, 325] "
+            raise UserError(f"frames={self.frames!r}: must be an integer in [1, 325] "
                              "(one episode's walk; use more scenes for more frames)")
         if self.seed < 0:
-            raise ValueError(f"seed={self.seed!r}: must be an integer >= 0")
+            raise UserError(f"seed={self.seed!r}: must be an integer >= 0")
         if not (8 <= self.width <= 1280 and 8 <= self.height <= 960):
-            raise ValueError(f"width={self.width!r}, height={self.height!r}: must be in "
+            raise UserError(f"width={self.width!r}, height={self.height!r}: must be in "
                              "[8, 1280] x [8, 960] pixels")
         fix, rnd = self.fixate_fraction, self.random_gaze_fraction
         if not (0 <= fix <= 1 and 0 <= rnd <= 1 and fix + rnd <= 1):
-            raise ValueError(f"fixate_fraction={fix!r}, random_gaze_fraction={rnd!r}: must be "
+            raise UserError(f"fixate_fraction={fix!r}, random_gaze_fraction={rnd!r}: must be "
                              "in [0, 1] with a sum <= 1")
         if self.sheet_frames < 1:
-            raise ValueError(f"sheet_frames={self.sheet_frames!r}: must be an integer >= 1")
+            raise UserError(f"sheet_frames={self.sheet_frames!r}: must be an integer >= 1")
 
 
 def prop_geoms(env, kind: str) -> tuple[np.ndarray, np.ndarray]:
@@ -264,7 +265,7 @@ def walk_scenes(cfg: EvalVisionConfig, *, progress: bool = True) -> tuple[_Recor
         names = [env.physics.model.id2name(g, "geom") or "" for g in range(env.physics.model.ngeom)]
         geoms["walkway"] = np.array([g for g, n in enumerate(names) if n.startswith("walkway/")], int)
         if not len(geoms["walkway"]):
-            raise ValueError(f"preset={cfg.preset!r}: the scene has no 'walkway/' geoms")
+            raise UserError(f"preset={cfg.preset!r}: the scene has no 'walkway/' geoms")
         for f in range(cfg.frames):
             env.step(choose_action(env, rng))
             gaze = choose_gaze(env, rng, cfg)

@@ -17,6 +17,7 @@ import numpy as np
 import credit
 from modules.arbitration import TemperatureSchedule, sample_actions, softmax_probs
 from scenes import gridworld as gw
+from modules.errors import UserError
 
 DEFAULT_LEARNERS = ("beta=0.01", "beta=0.1", "beta=0.2", "beta=0.5", "variance", "oracle", "naive")
 
@@ -60,27 +61,27 @@ class GridRunConfig:
 
     def __post_init__(self) -> None:
         if self.episodes < 1:
-            raise ValueError(f"episodes={self.episodes!r}: must be a positive count")
+            raise UserError(f"episodes={self.episodes!r}: must be a positive count")
         if self.seeds < 1:
-            raise ValueError(f"seeds={self.seeds!r}: must be a positive count")
+            raise UserError(f"seeds={self.seeds!r}: must be a positive count")
         if not self.learners:
-            raise ValueError("learners=(): give at least one learner")
+            raise UserError("learners=(): give at least one learner")
         if len(set(self.learners)) != len(self.learners):
-            raise ValueError(f"learners={','.join(self.learners)}: names repeat")
+            raise UserError(f"learners={','.join(self.learners)}: names repeat")
         for name in self.learners:
             credit.make_rule(name)
         if not (np.isfinite(self.reward_noise) and self.reward_noise >= 0):
-            raise ValueError(f"reward_noise={self.reward_noise!r}: must be >= 0")
+            raise UserError(f"reward_noise={self.reward_noise!r}: must be >= 0")
         if self.eval_points < 2:
-            raise ValueError(f"eval_points={self.eval_points!r}: must be >= 2")
+            raise UserError(f"eval_points={self.eval_points!r}: must be >= 2")
         if self.workers < 1:
-            raise ValueError(f"workers={self.workers!r}: must be >= 1")
+            raise UserError(f"workers={self.workers!r}: must be >= 1")
         self.world  # validates rewards
         self.temperature
         if not 0 < self.alpha <= 1:
-            raise ValueError(f"alpha={self.alpha!r}: must be in (0, 1]")
+            raise UserError(f"alpha={self.alpha!r}: must be in (0, 1]")
         if not 0 <= self.gamma < 1:
-            raise ValueError(f"gamma={self.gamma!r}: must be in [0, 1)")
+            raise UserError(f"gamma={self.gamma!r}: must be in [0, 1)")
 
     @property
     def world(self) -> gw.GridWorldConfig:

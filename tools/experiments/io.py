@@ -7,6 +7,7 @@ import os
 import tempfile
 from pathlib import Path
 from typing import Any, Iterator
+from modules.errors import UserError
 
 
 @contextlib.contextmanager
@@ -51,7 +52,7 @@ def prepare_out_dir(out: str | os.PathLike) -> Path:
     """
     out = Path(out)
     if out.exists() and not out.is_dir():
-        raise ValueError(f"--out {str(out)!r}: exists and is not a folder")
+        raise UserError(f"--out {str(out)!r}: exists and is not a folder")
     created = not out.exists()
     try:
         out.mkdir(parents=True, exist_ok=True)
@@ -62,5 +63,5 @@ def prepare_out_dir(out: str | os.PathLike) -> Path:
         if created and out.exists():
             with contextlib.suppress(OSError):
                 out.rmdir()
-        raise ValueError(f"--out {str(out)!r}: not writable ({exc.strerror or exc})") from None
+        raise UserError(f"--out {str(out)!r}: not writable ({exc.strerror or exc})") from None
     return out

@@ -23,6 +23,7 @@ import numpy as np
 
 from modules.constants import DEFAULT_REWARDS, MODULES
 from tools.experiments import io as wio
+from modules.errors import UserError
 
 INIT_STREAM = 2**31 - 1
 """Second SeedSequence word of the initial-table stream (never an episode index)."""
@@ -39,24 +40,24 @@ def parse_rewards(text: str) -> dict[str, float]:
     seen: set[str] = set()
     items = [t.strip() for t in str(text).split(",")]
     if not any(items):
-        raise ValueError(f"rewards={text!r}: empty; {hint}")
+        raise UserError(f"rewards={text!r}: empty; {hint}")
     for item in items:
         name, eq, value = item.partition("=")
         name = name.strip()
         if not eq:
-            raise ValueError(f"rewards={text!r}: {item!r} has no '='; {hint}")
+            raise UserError(f"rewards={text!r}: {item!r} has no '='; {hint}")
         if name not in MODULES:
-            raise ValueError(f"rewards={text!r}: unknown module {name!r}; allowed: "
+            raise UserError(f"rewards={text!r}: unknown module {name!r}; allowed: "
                              f"{', '.join(MODULES)}")
         if name in seen:
-            raise ValueError(f"rewards={text!r}: {name} given twice")
+            raise UserError(f"rewards={text!r}: {name} given twice")
         try:
             number = float(value)
         except ValueError:
-            raise ValueError(f"rewards={text!r}: {name}={value.strip()!r} is not a number; "
+            raise UserError(f"rewards={text!r}: {name}={value.strip()!r} is not a number; "
                              f"{hint}") from None
         if not math.isfinite(number):
-            raise ValueError(f"rewards={text!r}: {name} must be finite")
+            raise UserError(f"rewards={text!r}: {name} must be finite")
         seen.add(name)
         out[name] = number
     return out
@@ -93,7 +94,7 @@ def load_checkpoint(out: Path, config: dict) -> dict:
     """
     path = out / CHECKPOINT
     if not path.is_file():
-        raise ValueError(f"--resume {str(out)!r}: no {CHECKPOINT} in it")
+        raise UserError(f"--resume {str(out)!r}: no {CHECKPOINT} in it")
     try:
         with np.load(path, allow_pickle=False) as data:
             arrays = {k: np.array(data[k]) for k in data.files}
@@ -101,16 +102,16 @@ def load_checkpoint(out: Path, config: dict) -> dict:
         next_episode, rows = int(meta["next_episode"]), list(meta["rows"])
     except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile, TypeError) as exc:
         msg = " ".join(str(exc).split()) or type(exc).__name__
-        raise ValueError(f"{str(path)!r}: corrupt checkpoint ({msg})") from None
+        raise UserError(f"{str(path)!r}: corrupt checkpoint ({msg})") from None
     saved = meta.get("config", {})
     diff = sorted(k for k in set(saved) | set(config)
                   if k not in RESUMABLE_CHANGES and saved.get(k) != config.get(k))
     if diff:
         k = diff[0]
-        raise ValueError(f"{str(path)!r}: belongs to another run: {k}={saved.get(k)!r} in the "
+        raise UserError(f"{str(path)!r}: belongs to another run: {k}={saved.get(k)!r} in the "
                          f"checkpoint, {config.get(k)!r} in this run's config")
     if len(rows) != next_episode:
-        raise ValueError(f"{str(path)!r}: corrupt checkpoint ({len(rows)} episode rows for "
+        raise UserError(f"{str(path)!r}: corrupt checkpoint ({len(rows)} episode rows for "
                          f"next_episode={next_episode})")
     return {"agent_state": arrays, "next_episode": next_episode, "rows": rows,
             "first_checkpoint": meta.get("first_checkpoint"),

@@ -29,6 +29,7 @@ from modules.agent import AgentConfig, ModularAgent, reward_estimates
 from tools.experiments import io as wio
 from tools.experiments import runstate as ts
 from tools.experiments.episode import EpisodeRunner
+from modules.errors import UserError
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -69,18 +70,18 @@ class TrainConfig(AgentConfig):
         super().__post_init__()
         for name in ("episodes", "episode_steps", "checkpoint_every", "image_every"):
             if int(getattr(self, name)) < 1:
-                raise ValueError(f"{name}={getattr(self, name)!r}: must be an integer >= 1")
+                raise UserError(f"{name}={getattr(self, name)!r}: must be an integer >= 1")
         if self.record_every < 0:
-            raise ValueError(f"record_every={self.record_every!r}: must be >= 0")
+            raise UserError(f"record_every={self.record_every!r}: must be >= 0")
         if self.perception not in ("rendered", "privileged", "truth"):
-            raise ValueError(f"perception={self.perception!r}: must be rendered, privileged "
+            raise UserError(f"perception={self.perception!r}: must be rendered, privileged "
                              "or truth")
         if self.gaze not in ("uncertainty", "round-robin", "random"):
-            raise ValueError(f"gaze={self.gaze!r}: must be uncertainty, round-robin or random")
+            raise UserError(f"gaze={self.gaze!r}: must be uncertainty, round-robin or random")
         if not 0 < self.object_field_deg <= 180:
-            raise ValueError(f"object_field_deg={self.object_field_deg!r}: must be in (0, 180]")
+            raise UserError(f"object_field_deg={self.object_field_deg!r}: must be in (0, 180]")
         if self.policy not in ("softmax", "random"):
-            raise ValueError(f"policy={self.policy!r}: must be softmax or random")
+            raise UserError(f"policy={self.policy!r}: must be softmax or random")
         self.reward_values
         self.agent
 
@@ -119,7 +120,7 @@ def _resume_config(out: Path, cfg: TrainConfig | None) -> TrainConfig:
         saved = json.loads(path.read_text())
         saved_cfg = TrainConfig(**saved)
     except (OSError, ValueError, TypeError) as exc:
-        raise ValueError(f"--resume {str(out)!r}: no usable config.json ({exc})") from None
+        raise UserError(f"--resume {str(out)!r}: no usable config.json ({exc})") from None
     if cfg is None:
         return saved_cfg
     return dataclasses.replace(saved_cfg, episodes=cfg.episodes)
@@ -172,11 +173,11 @@ def train(cfg: TrainConfig | None, out_dir, *, resume: bool = False, show_progre
     out = Path(out_dir)
     if resume:
         if not out.is_dir():
-            raise ValueError(f"--resume {str(out)!r}: no such run folder")
+            raise UserError(f"--resume {str(out)!r}: no such run folder")
         cfg = _resume_config(out, cfg)
         saved = ts.load_checkpoint(out, _config_dict(cfg))
     elif cfg is None:
-        raise ValueError("train: cfg is required unless resume=True")
+        raise UserError("train: cfg is required unless resume=True")
     out = wio.prepare_out_dir(out)
     agent = ModularAgent(cfg.agent, ts.init_generator(cfg.seed))
     run = _Run(cfg, out, agent)

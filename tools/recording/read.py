@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 import rerun as rr
+from modules.errors import UserError
 
 STATIC = "static"
 """Key of :meth:`Recording.row_counts` for rows logged ``static=True``."""
@@ -36,7 +37,7 @@ class Recording:
     def __init__(self, path: str | os.PathLike) -> None:
         self.path = Path(path)
         if not self.path.is_file():
-            raise ValueError(f"{str(self.path)!r}: no such recording file")
+            raise UserError(f"{str(self.path)!r}: no such recording file")
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")  # "no footer" files are still read by stream()
@@ -46,9 +47,9 @@ class Recording:
                 chunks = reader.stream().to_chunks() if recordings else []
         except (RuntimeError, OSError) as exc:
             msg = " ".join(str(exc).split())
-            raise ValueError(f"{str(self.path)!r}: not a readable Rerun recording ({msg})") from None
+            raise UserError(f"{str(self.path)!r}: not a readable Rerun recording ({msg})") from None
         if not recordings:
-            raise ValueError(f"{str(self.path)!r}: holds no recording")
+            raise UserError(f"{str(self.path)!r}: holds no recording")
         self.store = recordings[0]
         self.chunks: dict[str, list[Any]] = defaultdict(list)
         for chunk in chunks:

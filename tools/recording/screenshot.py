@@ -26,6 +26,7 @@ import numpy as np
 
 from tools.cli.replay import resolve_recording, start_viewer, stop_viewer, viewer_command, web_url
 from tools.experiments.io import write_bytes
+from modules.errors import UserError
 
 
 def _free_port() -> int:
@@ -92,7 +93,7 @@ def screenshot(rrd: Path, out: Path, *, width: int = 1600, height: int = 900,
     """Serve ``rrd`` (and e.g. a ``.rbl`` layout) in the web viewer; save a PNG to ``out``."""
     chromium = shutil.which("chromium") or shutil.which("chromium-browser")
     if chromium is None:
-        raise ValueError("chromium not found: apt-get install chromium")
+        raise UserError("chromium not found: apt-get install chromium")
     port, web_port, cdp_port = _free_port(), _free_port(), _free_port()
     server = start_viewer(viewer_command([rrd, *extra_files], web=True, port=port,
                                          web_port=web_port),
