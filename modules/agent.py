@@ -141,6 +141,10 @@ class ModularAgent:
         """{name: (441, 5) Q table} of the active modules (views, do not modify)."""
         return {m: self.q[i] for m, i in zip(self.active, self._idx)}
 
+    def r_hat_tables(self) -> dict[str, np.ndarray]:
+        """{name: (441, 5) reward estimates r̂} of the active modules (views, do not modify)."""
+        return {m: self.r_hat[i] for m, i in zip(self.active, self._idx)}
+
     # --- one step ----------------------------------------------------------------------
     def _states(self, states: dict[str, int]) -> np.ndarray:
         return np.array([int(states[m]) for m in self.active])

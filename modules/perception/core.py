@@ -37,6 +37,9 @@ from modules.vision.measurement import Measurement
 OBJECT_CENTRE_Z_M = 0.25
 """Height of an object's centre (cylinders of height 0.5 m): where the eye looks."""
 
+PERCEPTION_MODES = ("truth", "privileged", "rendered")
+"""The names of ``modules.perception.MODES`` (kept here so configs validate without it)."""
+
 RenderFn = Callable[[str, np.ndarray], tuple]
 """render_fn(module_name, target_ground_xyz (3,)) -> (rgb (H, W, 3) uint8, intrinsics dict,
 cam_position (3,), cam_rot (3, 3) ground-from-camera), camera pose in the avatar ground frame."""
@@ -46,7 +49,8 @@ cam_position (3,), cam_rot (3, 3) ground-from-camera), camera pose in the avatar
 class PerceptionConfig:
     """Measurement source, gaze scheduler and noise levels of the modules' perception."""
     mode: str = "privileged"
-    """"privileged" (truth + Gaussian noise) or "rendered" (egocentric image + routines)."""
+    """"privileged" (truth + Gaussian noise), "rendered" (egocentric image + routines) or
+    "truth" (the discretised noiseless ground truth, no gaze: modules.perception.truth)."""
     gaze: str = "uncertainty"
     """Gaze scheduler: "uncertainty" (Eq. 11), "round-robin" or "random"."""
     n_samples: int = 32
@@ -78,8 +82,8 @@ class PerceptionConfig:
     by the combined avatar + efference-copy error)."""
 
     def __post_init__(self):
-        if self.mode not in ("privileged", "rendered"):
-            raise ValueError(f"mode={self.mode!r}: must be 'privileged' or 'rendered'")
+        if self.mode not in PERCEPTION_MODES:
+            raise ValueError(f"mode={self.mode!r}: must be one of {', '.join(PERCEPTION_MODES)}")
         if self.gaze not in GAZE_NAMES:
             raise ValueError(f"gaze={self.gaze!r}: must be one of {', '.join(GAZE_NAMES)}")
         if self.n_samples < 1:
@@ -105,11 +109,11 @@ class PerceptionConfig:
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class PerceptionStep:
     """What one perception step did."""
-    fixated: str
-    """The module that got the fixation and the measurement."""
-    measurement: Measurement
+    fixated: str | None = None
+    """The module that got the fixation and the measurement (None: nothing fixated)."""
+    measurement: Measurement | None = None
     """Its measurement (value (2,), covariance (2, 2); seen False if nothing found)."""
-    target_ground_xyz: np.ndarray
+    target_ground_xyz: np.ndarray | None = None
     """(3,) gaze target in the avatar ground frame, metres."""
     target_world_xyz: np.ndarray | None = None
     """(3,) gaze target in the world, when the caller gave pose_world; else None."""
@@ -132,12 +136,18 @@ STATE_FN = {"litter": _object_states, "obstacle": _object_states, "walkway": _wa
 
 
 class Perception:
-    """Trackers of the active modules, the gaze scheduler and the measurement source."""
+    """Trackers of the active modules, the gaze scheduler and the measurement source
+    (modes "privileged" and "rendered" of ``modules.perception.MODES``)."""
 
     def __init__(self, config: PerceptionConfig = PerceptionConfig(), *,
                  rng: np.random.Generator, vision=None):
         """vision: a modules.vision.VisualRoutines for rendered mode (made lazily if None)."""
+        if config.mode not in ("privileged", "rendered"):
+            raise ValueError(f"mode={config.mode!r}: Perception implements privileged and "
+                             "rendered (truth: modules.perception.truth)")
         self.config = config
+        self.mode = config.mode
+        self.renders = config.mode == "rendered"
         self.rng = rng
         self.gaze = make_gaze(config.gaze, n_samples=config.n_samples,
                               expectation=config.expectation)

@@ -27,7 +27,6 @@ from collections.abc import Callable, Mapping, Sequence
 
 import numpy as np
 
-GAZE_NAMES = ("uncertainty", "round-robin", "random")
 _TIE_TOL = 1e-9
 
 
@@ -137,12 +136,15 @@ class RandomGaze(GazeScheduler):
         return names[int(rng.integers(len(names)))]
 
 
+GAZE = {"uncertainty": UncertaintyGaze, "round-robin": RoundRobinGaze, "random": RandomGaze}
+"""Gaze-scheduler registry: name -> class (``UncertaintyGaze`` takes n_samples, expectation)."""
+GAZE_NAMES = tuple(GAZE)
+
+
 def make_gaze(name: str, *, n_samples: int = 32, expectation: str = "samples") -> GazeScheduler:
-    """Scheduler by name: "uncertainty" (Eq. 11), "round-robin" or "random"."""
+    """Scheduler by name (``GAZE``): "uncertainty" (Eq. 11), "round-robin" or "random"."""
+    if name not in GAZE:
+        raise ValueError(f"gaze={name!r}: must be one of {', '.join(GAZE)}")
     if name == "uncertainty":
         return UncertaintyGaze(n_samples=n_samples, expectation=expectation)
-    if name == "round-robin":
-        return RoundRobinGaze()
-    if name == "random":
-        return RandomGaze()
-    raise ValueError(f"gaze={name!r}: must be one of {', '.join(GAZE_NAMES)}")
+    return GAZE[name]()

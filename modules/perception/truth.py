@@ -1,28 +1,16 @@
-"""Perception for the training loop: ``modules.perception.core.Perception`` or a stand-in.
+"""The ``truth`` perception mode: the discretised noiseless ground truth, no gaze.
 
-The stand-in (``GroundTruthPerception``) discretises the task's ground truth directly —
-privileged, noiseless, no gaze — and has the same methods as ``modules.perception.core.Perception``,
-so the loop does not care which one it drives.
-``make_perception`` returns the stand-in for ``--perception truth``.
+A stand-in for perception (privileged and noiseless) that implements the same
+``modules.perception.PerceptionModel`` protocol as ``modules.perception.core.Perception``,
+so the episode loop does not care which one it drives.
 """
 from __future__ import annotations
-
-import dataclasses
 
 import numpy as np
 
 from modules.constants import TRUTH_KEYS
 from modules.discretize import object_state, walkway_state
-
-
-
-@dataclasses.dataclass(frozen=True)
-class StandInStep:
-    """What one perception step did (the stand-in fixates nothing)."""
-
-    fixated: str | None = None
-    measurement: object = None
-    target_world_xyz: np.ndarray | None = None
+from modules.perception.core import PerceptionStep
 
 
 def module_state(name: str, value: np.ndarray) -> int:
@@ -34,28 +22,29 @@ def module_state(name: str, value: np.ndarray) -> int:
 
 
 def truth_from_observation(observation: dict) -> dict[str, np.ndarray]:
-    """{module: (2,) ground truth} from a walkway env observation."""
+    """{module: (2,) ground truth} from a dict with the ``TRUTH_KEYS`` entries."""
     return {m: np.asarray(observation[k], float) for m, k in TRUTH_KEYS.items()}
 
 
 class GroundTruthPerception:
-    """Privileged stand-in: the module states are the discretised ground truth."""
+    """``truth`` mode: the module states are the discretised ground truth (no gaze)."""
 
-    mode = "privileged"
+    mode = "truth"
+    renders = False
 
     def __init__(self) -> None:
-        self._active: tuple[str, ...] = ()
+        self.active: tuple[str, ...] = ()
         self._truth: dict[str, np.ndarray] = {}
 
     def reset(self, active, truth) -> None:
-        self._active = tuple(active)
-        self._truth = {m: np.asarray(truth[m], float) for m in self._active}
+        self.active = tuple(active)
+        self._truth = {m: np.asarray(truth[m], float) for m in self.active}
 
-    def step(self, q_tables, *, truth=None, render_fn=None, pose_world=None) -> StandInStep:
+    def step(self, q_tables, *, truth=None, render_fn=None, pose_world=None) -> PerceptionStep:
         del q_tables, render_fn, pose_world
         if truth is not None:
-            self._truth = {m: np.asarray(truth[m], float) for m in self._active}
-        return StandInStep()
+            self._truth = {m: np.asarray(truth[m], float) for m in self.active}
+        return PerceptionStep()
 
     def predict_motion(self, turn_rad: float, forward_m: float) -> None:
         del turn_rad, forward_m  # the next step reads the truth again
@@ -65,16 +54,3 @@ class GroundTruthPerception:
 
     def beliefs(self) -> dict[str, tuple[np.ndarray, np.ndarray]]:
         return {m: (v.copy(), np.zeros((2, 2))) for m, v in self._truth.items()}
-
-
-def make_perception(mode: str, gaze: str, rng: np.random.Generator):
-    """The perception of one episode for ``mode``.
-
-    ``"truth"``: the stand-in (noiseless discretised ground truth, no gaze);
-    ``"privileged"`` / ``"rendered"``: ``modules.perception.core.Perception``.
-    """
-    if mode == "truth":
-        return GroundTruthPerception()
-    from modules.perception.core import Perception, PerceptionConfig  # noqa: PLC0415
-
-    return Perception(PerceptionConfig(mode=mode, gaze=gaze), rng=rng)

@@ -4,7 +4,8 @@ import types
 import numpy as np
 
 from scenes.layout import generate_layout, LayoutConfig
-from tools.experiments.episode import NEAR_M, _EpisodeStats
+from tools.experiments.episode import NEAR_M, EpisodeStats
+from modules.perception import PerceptionStep
 
 
 def _task(layout, path_xy, hits, on=False):
@@ -18,13 +19,13 @@ def test_obstacles_passed_near_and_hit_fraction():
     layout = generate_layout(LayoutConfig(), np.random.default_rng(0))
     layout = type(layout)(**{**layout.__dict__, "obstacle_xy": np.array(
         [[2.0, 0.0], [4.0, 0.9], [6.0, 3.0]])})   # on the path, 0.9 m beside it, far away
-    stats = _EpisodeStats(("obstacle", "walkway"), layout)
+    stats = EpisodeStats(("obstacle", "walkway"), layout)
     xs = np.linspace(0.0, 8.0, 21)
     for k in range(20):   # walk along y = 0 in 20 steps; the first obstacle is hit twice
         path = np.c_[np.linspace(xs[k], xs[k + 1], 4), np.zeros(4)]
         hit = [0] if k in (4, 5) else []   # paths from 1.6 m and 2.0 m
-        stats.add(_task(layout, path, {"litter": [], "obstacle": hit}, on=k < 5), None, 1.0, None)
-    row = stats.row(0, None, _task(layout, path, {"litter": [], "obstacle": []}))
+        stats.add(_task(layout, path, {"litter": [], "obstacle": hit}, on=k < 5), PerceptionStep(), 1.0)
+    row = stats.row(0, _task(layout, path, {"litter": [], "obstacle": []}))
     assert NEAR_M == 1.0
     assert row["obstacles_passed_near"] == 2        # 0 m and 0.9 m; 3 m is not near
     assert row["obstacles_hit"] == 1 and row["obstacle_hit_steps"] == 2
@@ -35,9 +36,9 @@ def test_obstacles_passed_near_and_hit_fraction():
 
 def test_no_obstacle_near_gives_no_fraction():
     layout = generate_layout(LayoutConfig(), np.random.default_rng(1))
-    stats = _EpisodeStats(("litter", "walkway"), layout)
+    stats = EpisodeStats(("litter", "walkway"), layout)
     far = layout.obstacle_xy.min(axis=0) - 50.0
     path = np.stack([far, far + [0.4, 0.0]])
-    stats.add(_task(layout, path, {"litter": [], "obstacle": []}), None, 0.0, None)
-    row = stats.row(0, None, _task(layout, path, {"litter": [], "obstacle": []}))
+    stats.add(_task(layout, path, {"litter": [], "obstacle": []}), PerceptionStep(), 0.0)
+    row = stats.row(0, _task(layout, path, {"litter": [], "obstacle": []}))
     assert row["obstacles_passed_near"] == 0 and row["obstacle_hit_fraction"] is None

@@ -16,8 +16,8 @@ import time
 
 from modules.agent import ModularAgent
 from tools.experiments import runstate as ts
-from tools.experiments.train import TrainConfig
 from tools.experiments.episode import EpisodeRunner
+from tools.experiments.train import TrainConfig, episode_setup
 from modules.errors import UserError
 
 
@@ -43,7 +43,7 @@ def time_mode(mode: str, steps: int, scene: str = "default") -> dict:
     render_cpu: list[float] = []
     state = {"last": None, "cpu": None}
 
-    def on_step(episode, t):
+    def on_step(record):
         now, cpu = time.perf_counter(), time.process_time()
         if state["last"] is not None:
             step_s.append(now - state["last"])
@@ -55,14 +55,14 @@ def time_mode(mode: str, steps: int, scene: str = "default") -> dict:
             render_cpu.append(time.process_time() - c0)
         state["last"], state["cpu"] = time.perf_counter(), time.process_time()
 
-    runner = EpisodeRunner(cfg, agent, None, on_step=on_step)
+    runner = EpisodeRunner(cfg.scene, cfg.task_config, on_step=on_step)
     try:
-        runner._start(0, None)  # warm-up (imports, GL context)
+        runner.begin(episode_setup(cfg, agent, 0))  # warm-up (imports, GL context)
         t0, r0 = time.perf_counter(), time.process_time()
-        runner._start(0, None)  # a timed episode start
+        runner.begin(episode_setup(cfg, agent, 0))  # a timed episode start
         t1, reset_cpu = time.perf_counter(), time.process_time() - r0
         c0, w0 = time.process_time(), time.perf_counter()
-        runner.run_episode(0)
+        runner.run_episode(episode_setup(cfg, agent, 0), agent)
         cpu_share = (time.process_time() - c0) / (time.perf_counter() - w0)
     finally:
         runner.close()

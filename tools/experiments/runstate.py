@@ -8,8 +8,8 @@ a run resumed at an episode boundary replays exactly what the uninterrupted run 
 
 ``checkpoint.npz`` (written atomically) holds the agent's tables (Q, r̂, initial Q/r̂,
 credit-rule state, evaluation counters), ``next_episode``, the per-episode rows so far,
-the errors at the first checkpoint, the config JSON it belongs to and the bit-generator
-states of the next episode's three Generators.
+the errors at the first checkpoint and the config JSON it belongs to (the next episode's
+Generators need no saving: they are made afresh from the seed and the episode index).
 """
 from __future__ import annotations
 
@@ -77,10 +77,8 @@ def init_generator(seed: int) -> np.random.Generator:
 def save_checkpoint(out: Path, *, config: dict, agent_state: dict, next_episode: int,
                     rows: list, first_checkpoint: dict | None) -> None:
     """Write ``out/checkpoint.npz`` atomically (see module docstring)."""
-    gens = episode_generators(config["seed"], next_episode)
     meta = {"config": config, "next_episode": int(next_episode), "rows": rows,
-            "first_checkpoint": first_checkpoint,
-            "rng_states": [g.bit_generator.state for g in gens]}
+            "first_checkpoint": first_checkpoint}
     buf = io.BytesIO()
     np.savez(buf, meta=np.array(json.dumps(meta, allow_nan=True)), **agent_state)
     wio.write_bytes(out / CHECKPOINT, buf.getvalue())
@@ -89,7 +87,7 @@ def save_checkpoint(out: Path, *, config: dict, agent_state: dict, next_episode:
 def load_checkpoint(out: Path, config: dict) -> dict:
     """Read and check ``out/checkpoint.npz`` against ``config`` (the run's config.json).
 
-    Returns {"agent_state", "next_episode", "rows", "first_checkpoint", "rng_states"}.
+    Returns {"agent_state", "next_episode", "rows", "first_checkpoint"}.
     Raises a one-line ``ValueError`` when it is missing, corrupt or from another run.
     """
     path = out / CHECKPOINT
@@ -114,13 +112,4 @@ def load_checkpoint(out: Path, config: dict) -> dict:
         raise UserError(f"{str(path)!r}: corrupt checkpoint ({len(rows)} episode rows for "
                          f"next_episode={next_episode})")
     return {"agent_state": arrays, "next_episode": next_episode, "rows": rows,
-            "first_checkpoint": meta.get("first_checkpoint"),
-            "rng_states": meta.get("rng_states")}
-
-
-def restore_generators(seed: int, episode: int, states: list | None) -> tuple:
-    """The episode's Generators, set to the checkpointed bit-generator states if given."""
-    gens = episode_generators(seed, episode)
-    for g, s in zip(gens, states or []):
-        g.bit_generator.state = s
-    return gens
+            "first_checkpoint": meta.get("first_checkpoint")}

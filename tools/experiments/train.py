@@ -26,9 +26,11 @@ import numpy as np
 from tqdm import tqdm
 
 from modules.agent import AgentConfig, ModularAgent, reward_estimates
+from modules.constants import MODULES
+from modules.perception import PerceptionConfig
 from tools.experiments import io as wio
 from tools.experiments import runstate as ts
-from tools.experiments.episode import EpisodeRunner
+from tools.experiments.episode import EpisodeRunner, EpisodeSetup, RandomHeadings
 from modules.errors import UserError
 
 
@@ -90,6 +92,16 @@ class TrainConfig(AgentConfig):
         return ts.parse_rewards(self.rewards)
 
     @property
+    def task_config(self):
+        """The ``scenes.task.TaskConfig`` of this run (episode length, rewards, object field)."""
+        from scenes.task import TaskConfig  # noqa: PLC0415  (MuJoCo only when a run starts)
+
+        r = self.reward_values
+        return TaskConfig(episode_steps=self.episode_steps, litter_reward=r["litter"],
+                          obstacle_reward=r["obstacle"], walkway_reward=r["walkway"],
+                          object_field_deg=self.object_field_deg)
+
+    @property
     def agent(self) -> AgentConfig:
         return AgentConfig(**{f.name: getattr(self, f.name) for f in dataclasses.fields(AgentConfig)})
 
@@ -135,7 +147,6 @@ class _Run:
         self.rows: list[dict] = []
         self.first_checkpoint: dict | None = None
         self.next_episode = 0
-        self.rng_states: list | None = None
 
     def checkpoint(self, agent_state: dict | None = None) -> None:
         """Write checkpoint.npz; ``agent_state`` = a snapshot from an episode start (Ctrl-C)."""
@@ -184,10 +195,33 @@ def train(cfg: TrainConfig | None, out_dir, *, resume: bool = False, show_progre
     if resume:
         agent.load_state_dict(saved["agent_state"])
         run.rows, run.next_episode = saved["rows"], saved["next_episode"]
-        run.first_checkpoint, run.rng_states = saved["first_checkpoint"], saved["rng_states"]
+        run.first_checkpoint = saved["first_checkpoint"]
     else:
         wio.write_json(out / "config.json", run.config)
     return _loop(run, resume=resume, show_progress=show_progress, on_step=on_step)
+
+
+def episode_setup(cfg: TrainConfig, agent: ModularAgent, episode: int) -> EpisodeSetup:
+    """Episode ``episode`` of the run: its active modules (drawn and set on the agent) and
+    random streams ``SeedSequence([seed, episode]).spawn(3)`` = (env, agent, perception)."""
+    env_rng, agent_rng, perc_rng = ts.episode_generators(cfg.seed, episode)
+    active = agent.draw_active(agent_rng)
+    agent.begin_episode(episode, active)
+    env_seed = env_rng.integers(0, 2**32, size=4, dtype=np.uint64).astype(np.uint32)
+    return EpisodeSetup(episode=episode, active=agent.active, env_seed=env_seed,
+                        perception=PerceptionConfig(mode=cfg.perception, gaze=cfg.gaze),
+                        perception_rng=perc_rng, policy_rng=agent_rng)
+
+
+def run_training_episode(runner: EpisodeRunner, cfg: TrainConfig, agent: ModularAgent, policy,
+                         episode: int) -> dict:
+    """Play and learn one episode; its summary row (behaviour, τ, reward-estimate errors)."""
+    row = runner.run_episode(episode_setup(cfg, agent, episode), policy)
+    row["tau"] = agent.tau
+    est = reward_estimates(agent, cfg.reward_values)
+    row["normalised_rms_error"] = {m: est[m]["normalised_rms_error"] for m in MODULES}
+    row["mean_estimate_on_paid"] = {m: est[m]["mean_estimate_on_paid"] for m in MODULES}
+    return row
 
 
 def _loop(run: _Run, *, resume: bool, show_progress: bool, on_step) -> dict:
@@ -198,18 +232,21 @@ def _loop(run: _Run, *, resume: bool, show_progress: bool, on_step) -> dict:
     bar = tqdm(total=cfg.episodes, initial=run.next_episode, desc="train", unit="ep",
                disable=not show_progress, file=sys.stderr, dynamic_ncols=True)
     sink = open_sink(run.out, run.config, resume=resume)
-    runner = EpisodeRunner(cfg, agent, sink, on_step=on_step, progress=bar)
+    runner = EpisodeRunner(cfg.scene, cfg.task_config, sink=sink,
+                           on_step=None if on_step is None else
+                           (lambda record: on_step(record.episode, record.t)))
+    policy = RandomHeadings(agent) if cfg.policy == "random" else agent
     complete = False
     try:
         with _sigterm_as_interrupt():
             for episode in range(run.next_episode, cfg.episodes):
                 snapshot = agent.state_dict()
                 try:
-                    row = runner.run_episode(episode, rng_states=run.rng_states)
+                    row = run_training_episode(runner, cfg, agent, policy, episode)
                 except KeyboardInterrupt:
                     run.checkpoint(snapshot)   # redo this episode on resume
                     raise
-                run.rng_states = None
+                sink.log_episode_row(episode, row)
                 run.rows.append(row)
                 run.next_episode = episode + 1
                 bar.set_postfix(G=f"{row['return_G']:.0f}", active="+".join(

@@ -64,7 +64,7 @@ def fixation_sheet(ev, cfg, path, *, columns: int = 4) -> None:
     gaze = "uncertainty" if "uncertainty" in cfg.schedulers else cfg.schedulers[0]
     tiles = []
     ev.episode(cfg.seeds[0], 0, gaze, cfg.noise[0], mode="rendered", n_steps=cfg.fixation_frames,
-               on_fixation=lambda t, ps, p: tiles.append(_tile(t, ps)))
+               on_step=lambda record: tiles.append(_tile(record.t, record.perception)))
     while len(tiles) % columns:
         tiles.append(np.zeros_like(tiles[0]))
     rows = [np.hstack(tiles[i:i + columns]) for i in range(0, len(tiles), columns)]

@@ -1,0 +1,242 @@
+"""Uncertainty vs round-robin vs random gaze (paper Fig. 3B), run by ``walter eval-gaze``.
+
+The three schedulers run on the same scenes (episode e of seed s replays the same
+layout and the same random streams for every scheduler and noise level) with the same
+fixed module Q tables (``--policy RUN_DIR``: its checkpoint.npz; otherwise trained
+first in DIR/policy with oracle credit on noiseless ground truth). All three modules
+are active; the policy acts by softmax (Eq. 9) at ``--tau`` and does not learn.
+Outputs: DIR/gaze.json (summaries, and per-episode metrics in "episodes" ordered by
+seed, then episode), DIR/fig3b.png, DIR/fixations.png, DIR/run.rrd.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import sys
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+from tqdm import tqdm
+
+from modules.arbitration import softmax_probs
+from modules.constants import MODULES
+from modules.perception import PerceptionConfig
+from modules.perception.gaze import GAZE_NAMES
+from tools.experiments import io as wio
+from tools.experiments.episode import EpisodeRunner, EpisodeSetup
+from tools.experiments.stats import mean_ci95
+from modules.errors import UserError
+
+METRICS = ("reward_per_step", "litter_per_episode", "obstacle_hits_per_episode",
+           "on_walkway_fraction")
+DEFAULT_OUT = "runs/eval_gaze"
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class EvalGazeConfig:
+    """Options of ``walter eval-gaze``."""
+    episodes: int = 10
+    """evaluation episodes per seed (each scheduler and noise level plays the same ones)"""
+    seeds: tuple[int, ...] = (0, 1, 2)
+    """seeds; episode e of seed s is one scene + random streams shared by all schedulers"""
+    noise: tuple[float, ...] = (0.5, 1.0, 2.0, 4.0)
+    """perception noise levels: multiply the measurement noise (privileged) and the
+    efference-copy error (both modes) of modules.perception.core.PerceptionConfig"""
+    perception: Literal["privileged", "rendered"] = "privileged"
+    """privileged: noisy ground truth (fast); rendered: egocentric images + visual routines"""
+    schedulers: tuple[str, ...] = GAZE_NAMES
+    """gaze schedulers to compare"""
+    scene: str = "default"
+    """scene preset name or TOML path"""
+    episode_steps: int = 325
+    """decision steps per episode"""
+    tau: float = 0.05
+    """softmax temperature of the fixed policy (Eq. 9)"""
+    n_samples: int = 32
+    """belief samples per module for the Eq. 11 loss"""
+    expectation: Literal["samples", "mean"] = "samples"
+    """Eq. 11 Q^E: mean over belief samples (Sprague) or the state of the belief mean"""
+    train_episodes: int = 200
+    """without --policy: episodes of the oracle-credit training run in DIR/policy"""
+    fixation_frames: int = 12
+    """egocentric views on the fixations.png contact sheet (a short rendered run)"""
+
+    def __post_init__(self):
+        for f in ("episodes", "episode_steps", "n_samples", "train_episodes", "fixation_frames"):
+            if int(getattr(self, f)) < 1:
+                raise UserError(f"{f}={getattr(self, f)!r}: must be an integer >= 1")
+        if not self.seeds or len(set(self.seeds)) != len(self.seeds) or min(self.seeds) < 0:
+            raise UserError(f"seeds={self.seeds!r}: must be distinct integers >= 0")
+        if not self.noise or not all(math.isfinite(n) and n >= 0 for n in self.noise):
+            raise UserError(f"noise={self.noise!r}: must be finite numbers >= 0")
+        bad = [s for s in self.schedulers if s not in GAZE_NAMES]
+        if bad or not self.schedulers or len(set(self.schedulers)) != len(self.schedulers):
+            raise UserError(f"schedulers={self.schedulers!r}: must be distinct names from "
+                             f"{', '.join(GAZE_NAMES)}")
+        if self.expectation not in ("samples", "mean"):
+            raise UserError(f"expectation={self.expectation!r}: must be samples or mean")
+        if self.perception not in ("privileged", "rendered"):
+            raise UserError(f"perception={self.perception!r}: must be privileged or rendered")
+        if not (math.isfinite(self.tau) and self.tau > 0):
+            raise UserError(f"tau={self.tau!r}: must be a finite number > 0")
+
+
+def load_policy(run_dir) -> np.ndarray:
+    """Q tables (3, 441, 5) of modules (litter, obstacle, walkway) from RUN_DIR/checkpoint.npz."""
+    path = Path(run_dir) / "checkpoint.npz"
+    if not path.is_file():
+        raise UserError(f"--policy {str(run_dir)!r}: no checkpoint.npz in it (a walter train run)")
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            q = np.array(data["q"], float)
+    except (OSError, KeyError, ValueError) as exc:
+        raise UserError(f"--policy {str(path)!r}: unreadable checkpoint ({exc})") from None
+    if q.shape != (3, 441, 5) or not np.all(np.isfinite(q)):
+        raise UserError(f"--policy {str(path)!r}: q has shape {q.shape}, expected finite (3, 441, 5)")
+    return q
+
+
+def train_policy(cfg: EvalGazeConfig, out: Path) -> np.ndarray:
+    """Train Q tables with oracle credit into out/policy.
+
+    Privileged and noiseless (``perception="truth"``: discretised ground truth, no gaze),
+    alpha 0.2, tau 0.5 -> 0.02: trained under noisy perception with uncertainty gaze the
+    walkway module hardly learned (measured: on-walkway 5-9 % after 100 episodes).
+    """
+    from tools.experiments.train import TrainConfig, train  # noqa: PLC0415
+
+    tcfg = TrainConfig(episodes=cfg.train_episodes, perception="truth", learner="oracle",
+                       seed=1000 + cfg.seeds[0], scene=cfg.scene, episode_steps=cfg.episode_steps,
+                       alpha=0.2, tau_start=0.5, tau_end=0.02,
+                       tau_decay_episodes=max(1.0, cfg.train_episodes / 4), record_every=0)
+    train(tcfg, out / "policy")
+    return load_policy(out / "policy")
+
+
+class FixedPolicy:
+    """Fixed Q tables acting by softmax (Eq. 9) at temperature ``tau``; learns nothing."""
+
+    def __init__(self, q: np.ndarray, tau: float) -> None:
+        self.q, self.tau = {m: q[i] for i, m in enumerate(MODULES)}, tau
+
+    def q_tables(self) -> dict[str, np.ndarray]:
+        return self.q
+
+    def r_hat_tables(self) -> dict[str, np.ndarray]:
+        return {}
+
+    def act(self, states: dict, rng) -> int:
+        q_sum = np.sum([self.q[m][states[m]] for m in MODULES], axis=0)
+        return int(rng.choice(len(q_sum), p=softmax_probs(q_sum, self.tau)))
+
+    def learn(self, *args) -> None:
+        del args
+
+
+class GazeEvaluator:
+    """One environment (``EpisodeRunner``); plays evaluation episodes with fixed Q tables."""
+
+    def __init__(self, cfg: EvalGazeConfig, q: np.ndarray):
+        from scenes.task import TaskConfig  # noqa: PLC0415
+
+        self.cfg, self.policy = cfg, FixedPolicy(q, cfg.tau)
+        self.runner = EpisodeRunner(cfg.scene, TaskConfig(episode_steps=cfg.episode_steps))
+
+    def close(self) -> None:
+        self.runner.close()
+
+    def setup(self, seed: int, episode: int, gaze: str, noise: float, *, mode: str,
+              n_steps: int | None = None) -> EpisodeSetup:
+        """Episode e of seed s: the same scene and random streams for every scheduler and
+        noise level (``SeedSequence([s, e, 7]).spawn(3)`` = env, perception, actions)."""
+        env_ss, perc_ss, act_ss = np.random.SeedSequence([seed, episode, 7]).spawn(3)
+        pcfg = PerceptionConfig(mode=mode, gaze=gaze, noise=noise, n_samples=self.cfg.n_samples,
+                                expectation=self.cfg.expectation)
+        return EpisodeSetup(episode=episode, active=MODULES, env_seed=env_ss.generate_state(4),
+                            perception=pcfg, perception_rng=np.random.default_rng(perc_ss),
+                            policy_rng=np.random.default_rng(act_ss), steps=n_steps)
+
+    def episode(self, seed: int, episode: int, gaze: str, noise: float, *, mode: str,
+                n_steps: int | None = None, on_step=None) -> dict:
+        """Play one episode; returns its metrics and fixation counts."""
+        self.runner.on_step = on_step
+        try:
+            row = self.runner.run_episode(self.setup(seed, episode, gaze, noise, mode=mode,
+                                                     n_steps=n_steps), self.policy)
+        finally:
+            self.runner.on_step = None
+        steps = n_steps or self.cfg.episode_steps
+        shares = row["fixation_shares"]
+        return {"reward_per_step": row["return_G"] / steps,
+                "litter_per_episode": row["litter_collected"],
+                "obstacle_hits_per_episode": row["obstacles_hit"],
+                "on_walkway_fraction": row["on_walkway_fraction"],
+                "fixations": {m: round(shares.get(m, 0.0) * steps) for m in MODULES},
+                "steps": steps}
+
+
+def summarise(rows: dict, cfg: EvalGazeConfig) -> dict:
+    """gaze.json 'results': results[noise][scheduler] = metrics {mean, ci95} + fixation_share,
+    and paired differences of reward_per_step against 'uncertainty' (same scenes)."""
+    results = {}
+    for noise in cfg.noise:
+        block = {}
+        for g in cfg.schedulers:
+            eps = rows[(noise, g)]
+            entry = {k: mean_ci95([e[k] for e in eps]) for k in METRICS}
+            total = sum(e["steps"] for e in eps)
+            entry["fixation_share"] = {m: sum(e["fixations"][m] for e in eps) / total for m in MODULES}
+            entry["n_episodes"] = len(eps)
+            if "uncertainty" in cfg.schedulers and g != "uncertainty":
+                base = rows[(noise, "uncertainty")]
+                entry["uncertainty_minus_this_reward_per_step"] = mean_ci95(
+                    [b["reward_per_step"] - e["reward_per_step"] for b, e in zip(base, eps)])
+            block[g] = entry
+        results[f"{noise:g}"] = block
+    return results
+
+
+def evaluate(cfg: EvalGazeConfig, out: Path, *, q: np.ndarray | None = None,
+             policy: str | None = None, show_progress: bool = True) -> dict:
+    """Run the comparison and write gaze.json, fig3b.png, fixations.png; returns gaze.json."""
+    from tools.figures import gaze as gaze_figures  # noqa: PLC0415
+
+    if q is None:
+        q, policy = train_policy(cfg, out), str(out / "policy")
+    ev = GazeEvaluator(cfg, q)
+    rows = {(n, g): [] for n in cfg.noise for g in cfg.schedulers}
+    total = len(rows) * len(cfg.seeds) * cfg.episodes
+    try:
+        with tqdm(total=total, desc="eval-gaze", unit="ep", disable=not show_progress,
+                  file=sys.stderr, dynamic_ncols=True) as bar:
+            for seed in cfg.seeds:
+                for e in range(cfg.episodes):
+                    for noise in cfg.noise:
+                        for g in cfg.schedulers:
+                            rows[(noise, g)].append(ev.episode(seed, e, g, noise, mode=cfg.perception))
+                            bar.update(1)
+        summary = {"config": dataclasses.asdict(cfg), "policy": policy,
+                   "results": summarise(rows, cfg),
+                   "episodes": {f"{n:g}": {g: [{k: e[k] for k in METRICS} for e in rows[(n, g)]]
+                                           for g in cfg.schedulers} for n in cfg.noise}}
+        wio.write_json(out / "gaze.json", summary)
+        gaze_figures.fig3b(summary, out / "fig3b.png")
+        gaze_figures.fixation_sheet(ev, cfg, out / "fixations.png")
+        record(out / "run.rrd", summary)
+    finally:
+        ev.close()
+    return summary
+
+
+def record(path: Path, summary: dict) -> None:
+    """run.rrd: the config and every episode's metrics per noise level and scheduler,
+    over the index of the (seed, episode) pair (timeline ``episode``)."""
+    from tools.recording.sink import RerunSink  # noqa: PLC0415  (rerun only when recording)
+
+    with RerunSink(path, application_id="walter_eval_gaze", blueprint=None) as sink:
+        sink.log_config(summary["config"])
+        for noise, block in summary["episodes"].items():
+            for g, eps in block.items():
+                sink.log_curves(f"gaze/noise_{noise}/{g}", "episode", np.arange(len(eps)),
+                                {k: np.array([e[k] for e in eps], float) for k in METRICS})
