@@ -185,16 +185,10 @@ class VarianceWeighted(CreditRule):
         return new
 
     def state_dict(self):
-        return {"sigma_sq": self.sigma_sq}
-
-    def load_state_dict(self, state):
-        self.sigma_sq[...] = state["sigma_sq"]
-
-    def full_state(self) -> dict[str, np.ndarray]:
         return {"sigma_sq": self.sigma_sq, "rls_mean": self.rls.mean,
                 "rls_mean_sq": self.rls.mean_sq, "rls_p": self.rls.p}
 
-    def load_full_state(self, state: dict[str, np.ndarray]) -> None:
+    def load_state_dict(self, state):
         self.sigma_sq[...] = state["sigma_sq"]
         self.rls.mean[...] = state["rls_mean"]
         self.rls.mean_sq[...] = state["rls_mean_sq"]

@@ -190,8 +190,7 @@ class ModularAgent:
         out = {"q": self.q, "r_hat": self.r_hat, "q_init": self.q_init,
                "r_hat_init": self.r_hat_init, "visits": self.visits,
                "true_sum": self.true_sum, "paid": self.paid}
-        full = getattr(self.rule, "full_state", self.rule.state_dict)()
-        out.update({f"credit/{k}": v for k, v in full.items()})
+        out.update({f"credit/{k}": v for k, v in self.rule.state_dict().items()})
         return {k: np.array(v, copy=True) for k, v in out.items()}
 
     def load_state_dict(self, state: dict[str, np.ndarray]) -> None:
@@ -209,7 +208,7 @@ class ModularAgent:
             getattr(self, key)[...] = state[key]
         credit_state = {k.split("/", 1)[1]: np.asarray(v) for k, v in state.items()
                         if k.startswith("credit/")}
-        getattr(self.rule, "load_full_state", self.rule.load_state_dict)(credit_state)
+        self.rule.load_state_dict(credit_state)
 
 
 def true_reward(agent: ModularAgent) -> np.ndarray:

@@ -32,7 +32,7 @@ from modules.discretize import object_state, walkway_state
 from modules.frames import ground_to_world, wrap_angle
 from modules.perception.gaze import GAZE_NAMES, make_gaze
 from modules.perception.tracking import ObjectTracker, TrackerConfig, WalkwayTracker
-from modules.vision.measurement import Measurement
+from modules.perception.measurement import Measurement
 
 OBJECT_CENTRE_Z_M = 0.25
 """Height of an object's centre (cylinders of height 0.5 m): where the eye looks."""

@@ -50,9 +50,8 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
-from filterpy.kalman import KalmanFilter
 
-from modules.vision.measurement import Measurement
+from modules.perception.measurement import Measurement
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -123,6 +122,8 @@ class _Tracker:
 
     def __init__(self, config: TrackerConfig):
         self.config = config
+        from filterpy.kalman import KalmanFilter  # noqa: PLC0415 (scipy: ~1 s, only when tracking)
+
         self.kf = KalmanFilter(dim_x=2, dim_z=2)
         self.kf.H = np.eye(2)
         self.lost = True

@@ -18,12 +18,12 @@ from modules.vision.camera import (backproject, camera_rotation, ground_range,
                                    intrinsics_from_fovy, project)
 from modules.vision.draw import annotate, contact_sheet, state_text
 from modules.vision.evaluate import evaluate, evaluate_arrays
-from modules.vision.measurement import Measurement
+from modules.perception.measurement import Measurement
 from modules.vision.objects import LITTER, OBSTACLE, ObjectRoutine, ObjectRoutineConfig
-from modules.vision.routines import ROUTINE_NAMES, VisionConfig, VisualRoutines
+from modules.vision.routines import VisionConfig, VisualRoutines
 from modules.vision.walkway import WalkwayRoutine, WalkwayRoutineConfig
 
-__all__ = ["LITTER", "OBSTACLE", "ROUTINE_NAMES", "Measurement", "ObjectRoutine",
+__all__ = ["LITTER", "OBSTACLE", "Measurement", "ObjectRoutine",
            "ObjectRoutineConfig", "VisionConfig", "VisualRoutines", "WalkwayRoutine",
            "WalkwayRoutineConfig", "annotate", "backproject", "camera_rotation",
            "contact_sheet", "evaluate", "evaluate_arrays", "ground_range",

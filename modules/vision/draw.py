@@ -7,7 +7,7 @@ import cv2
 import numpy as np
 
 from modules import discretize as dz
-from modules.vision.measurement import Measurement
+from modules.perception.measurement import Measurement
 
 COLOURS = {"litter": (255, 255, 0), "obstacle": (0, 255, 255), "walkway": (255, 128, 0)}
 """Annotation colours (RGB) per routine: yellow, cyan, orange."""

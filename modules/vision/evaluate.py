@@ -21,7 +21,7 @@ import numpy as np
 
 from modules import discretize as dz
 from modules.frames import wrap_angle
-from modules.vision.measurement import Measurement
+from modules.perception.measurement import Measurement
 
 OBJECT_BANDS_M = ((0.0, 2.0), (2.0, 5.0), (5.0, 10.0), (10.0, 20.0), (20.0, np.inf))
 """Distance bands (metres, [lo, hi)) of the object routines."""

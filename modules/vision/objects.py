@@ -30,7 +30,7 @@ import numpy as np
 
 from modules.vision.camera import (backproject, backproject_jacobian, ground_range, pixel_rays,
                                    polar_from_xy, prepare_frame)
-from modules.vision.measurement import Measurement
+from modules.perception.measurement import Measurement
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)

@@ -7,11 +7,11 @@ from collections.abc import Iterable, Mapping
 import cv2
 import numpy as np
 
-from modules.vision.measurement import Measurement
+from modules.constants import MODULES
+from modules.perception.measurement import Measurement
 from modules.vision.objects import LITTER, OBSTACLE, ObjectRoutine, ObjectRoutineConfig
 from modules.vision.walkway import WalkwayRoutine, WalkwayRoutineConfig
 
-ROUTINE_NAMES = ("litter", "obstacle", "walkway")
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -51,7 +51,7 @@ class VisualRoutines:
                                            depth=depth, hsv=hsv)
 
     def measure_all(self, rgb: np.ndarray, intrinsics: Mapping, cam_position, cam_rot, *,
-                    names: Iterable[str] = ROUTINE_NAMES, depth: np.ndarray | None = None,
+                    names: Iterable[str] = MODULES, depth: np.ndarray | None = None,
                     heading_prior_rad: float = 0.0) -> dict[str, Measurement]:
         """{name: Measurement} for each routine in names, one HSV conversion for all."""
         rgb = np.asarray(rgb)

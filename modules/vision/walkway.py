@@ -30,7 +30,7 @@ import numpy as np
 
 from modules.frames import wrap_angle
 from modules.vision.camera import backproject, backproject_jacobian, prepare_frame, project
-from modules.vision.measurement import Measurement
+from modules.perception.measurement import Measurement
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)

@@ -6,7 +6,7 @@ from modules.discretize import object_state, walkway_state
 from modules.perception.gaze import (GAZE_NAMES, RandomGaze, RoundRobinGaze, UncertaintyGaze, eq11_losses,
                           make_gaze)
 from modules.perception.tracking import ObjectTracker, WalkwayTracker
-from modules.vision.measurement import Measurement
+from modules.perception.measurement import Measurement
 
 # Two modules, two states, three actions.
 Q_A = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 2.0]])

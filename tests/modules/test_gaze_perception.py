@@ -5,7 +5,7 @@ import pytest
 from modules.discretize import object_state, walkway_state
 from modules.frames import ground_to_world
 from modules.perception.core import Perception, PerceptionConfig
-from modules.vision.measurement import Measurement
+from modules.perception.measurement import Measurement
 
 TRUTH = {"litter": np.array([5.0, 0.3]), "obstacle": np.array([3.0, -0.4]),
          "walkway": np.array([0.5, 0.1])}

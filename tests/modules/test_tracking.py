@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from modules.perception.tracking import ObjectTracker, TrackerConfig, WalkwayTracker, polar_to_xy, wrap
-from modules.vision.measurement import Measurement
+from modules.perception.measurement import Measurement
 
 FORWARD_M = 1.3 * 0.3
 

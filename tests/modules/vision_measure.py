@@ -20,7 +20,8 @@ sys.path.insert(0, os.path.dirname(__file__))
 import numpy as np  # noqa: E402
 from vision_scenes import Pose, SceneRenderer, scene_xml  # noqa: E402
 
-from modules.vision import ROUTINE_NAMES, VisualRoutines, evaluate  # noqa: E402
+from modules.constants import MODULES as ROUTINE_NAMES  # noqa: E402
+from modules.vision import VisualRoutines, evaluate  # noqa: E402
 
 
 def random_layout(rng: np.random.Generator, n_each: int = 20):

@@ -88,7 +88,7 @@ def test_figures_are_nontrivial_images(tiny_run):
     (["--frames", "0"], "frames"),
     (["--frames", "-2"], "frames"),
     (["--frames", "400"], "frames"),
-    (["--preset", "no_such_preset"], "no_such_preset"),
+    (["--scene", "no_such_preset"], "no_such_preset"),
     (["--width", "4"], "width"),
     (["--fixate-fraction", "0.9", "--random-gaze-fraction", "0.5"], "fixate_fraction"),
     (["--scenes", "two"], "scenes"),

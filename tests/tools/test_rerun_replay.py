@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from tools import cli
-from tools.cli.replay import (resolve_recording, start_viewer, stop_viewer, viewer_command,
+from tools.recording.viewer import (resolve_recording, start_viewer, stop_viewer, viewer_command,
                               web_url, write_episode)
 from tools.bench.demo import run_demo
 from tools.recording.sink import RerunSink

@@ -30,7 +30,7 @@ def register(sub) -> None:
                         help="timing rounds per frame (default: 3)")
     parser.add_argument("--width", type=int, default=128, help="ego image width (default: 128)")
     parser.add_argument("--height", type=int, default=96, help="ego image height (default: 96)")
-    parser.add_argument("--preset", default="default", help="scene spec (default: default)")
+    parser.add_argument("--scene", default="default", help="scene preset name or TOML path (default: default)")
     parser.add_argument("--seed", type=int, default=0, help="seed (default: 0)")
     parser.set_defaults(func=run)
 
@@ -55,7 +55,7 @@ def time_frames(args: argparse.Namespace) -> dict[str, list[float]]:
     from tools.experiments.eval_vision import EvalVisionConfig, choose_action, choose_gaze  # noqa: PLC0415
     from tools.experiments.render import camera_in_ground  # noqa: PLC0415
 
-    env = make_env(load_spec(args.preset), seed=args.seed)
+    env = make_env(load_spec(args.scene), seed=args.seed)
     env.reset()
     apply_fast_render_settings(env.physics.model)
     physics, avatar = env.physics, env.task.avatar
@@ -89,7 +89,7 @@ def run(args: argparse.Namespace) -> int:
     times = time_frames(args)
     med = {row: 1e3 * statistics.median(t) for row, t in times.items()}
     base = med["render (bare)"]
-    print(f"preset={args.preset} image={args.width}x{args.height} frames={args.frames} "
+    print(f"scene={args.scene} image={args.width}x{args.height} frames={args.frames} "
           f"repeats={args.repeats} (ms per frame)")
     print(f"  {'':<14s} {'median':>8s} {'mean':>8s}  {'median / bare render':>20s}")
     for row in ROWS:

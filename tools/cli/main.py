@@ -1,8 +1,11 @@
 """The ``walter`` command line: one subcommand per module in ``COMMANDS``.
 
 Each command module defines ``register(subparsers)``, which adds its parser and sets
-``func`` to a callable taking the parsed ``argparse.Namespace``. Modules are imported
-lazily so ``walter --help`` stays fast and a broken optional part cannot break the rest.
+``func`` to a callable taking the parsed ``argparse.Namespace``. Command modules import
+only their configs at the top; MuJoCo, dm_control, rerun and matplotlib load when a
+command runs, so ``walter --help`` stays fast (tests/test_import_rules.py checks it).
+A ``UserError`` prints as one line with exit status 2; any other exception is a bug and
+keeps its traceback (``WALTER_DEBUG=1`` shows the traceback of user errors too).
 """
 from __future__ import annotations
 

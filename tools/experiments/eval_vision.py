@@ -25,8 +25,8 @@ import numpy as np
 from tqdm import tqdm
 
 from modules.constants import ACTIONS_DEG as CONSTANT_ACTIONS_DEG
+from modules.constants import MODULES as ROUTINE_NAMES
 from tools.experiments.render import camera_in_ground
-from modules.vision import ROUTINE_NAMES, VisualRoutines, evaluate_arrays
 from modules.errors import UserError
 
 GAZE_MODES = ("ahead", "fixate", "random")
@@ -57,7 +57,7 @@ class EvalVisionConfig:
     """Frames (decision steps) rendered along the walk in each scene, 1..325."""
     seed: int = 20261213
     """Seed from which the scene layouts, actions and gazes are derived."""
-    preset: str = "default"
+    scene: str = "default"
     """Scene spec: a preset name (walter scene presets) or a TOML file."""
     width: int = 128
     """Egocentric image width, pixels."""
@@ -246,7 +246,9 @@ def walk_scenes(cfg: EvalVisionConfig, *, progress: bool = True) -> tuple[_Recor
     from scenes import make_env  # noqa: PLC0415
     from scenes.spec import load_spec  # noqa: PLC0415
 
-    spec = load_spec(cfg.preset)
+    spec = load_spec(cfg.scene)
+    from modules.vision import VisualRoutines  # noqa: PLC0415 (OpenCV only when measuring)
+
     vision = VisualRoutines()
     rec = _Recorder(cfg.scenes * cfg.frames, cfg)
     cost: dict[str, list[float]] = {k: [] for k in ("render", "all_three", *ROUTINE_NAMES)}
@@ -265,7 +267,7 @@ def walk_scenes(cfg: EvalVisionConfig, *, progress: bool = True) -> tuple[_Recor
         names = [env.physics.model.id2name(g, "geom") or "" for g in range(env.physics.model.ngeom)]
         geoms["walkway"] = np.array([g for g, n in enumerate(names) if n.startswith("walkway/")], int)
         if not len(geoms["walkway"]):
-            raise UserError(f"preset={cfg.preset!r}: the scene has no 'walkway/' geoms")
+            raise UserError(f"scene={cfg.scene!r}: the scene has no 'walkway/' geoms")
         for f in range(cfg.frames):
             env.step(choose_action(env, rng))
             gaze = choose_gaze(env, rng, cfg)
@@ -281,7 +283,7 @@ def walk_scenes(cfg: EvalVisionConfig, *, progress: bool = True) -> tuple[_Recor
     return rec, cost, seeds
 
 
-def _measure(vision: VisualRoutines, cam, env, cost: dict) -> tuple[np.ndarray, dict]:
+def _measure(vision, cam, env, cost: dict) -> tuple[np.ndarray, dict]:
     """(rgb (H, W, 3) uint8, {routine: Measurement}) of one rendered frame; adds the render
     and routine times (all three together, then each alone) to ``cost``."""
     t0 = time.perf_counter()
@@ -311,6 +313,8 @@ def _routine_block(rec: _Recorder, k: str) -> dict:
     a by_gaze breakdown and, for objects, how often the nearest object was hidden."""
     args = (rec.est[k], rec.seen[k], rec.truth[k])
     kind = "walkway" if k == "walkway" else k
+    from modules.vision import evaluate_arrays  # noqa: PLC0415
+
     out = evaluate_arrays(kind, *args, sigma=rec.sigma[k])
     if k in OBJECTS:
         sel = _in_fov_near(rec.truth[k])
@@ -368,3 +372,24 @@ def summarise(cfg: EvalVisionConfig, rec: _Recorder, cost: dict, seeds: list[int
                       **{f"{k}_to_render": med[k] / med["render"]
                          for k in ("all_three", *ROUTINE_NAMES)}}
     return report
+
+
+QUANTITIES = {"litter": ("distance_m", "angle_rad"), "obstacle": ("distance_m", "angle_rad"),
+              "walkway": ("offset_m", "heading_rad")}
+
+
+def record(path, cfg, rec) -> None:
+    """run.rrd: the config and, per routine, estimate and ground truth of both state
+    quantities over the frame index (timeline ``step``; NaN where not seen / absent)."""
+    from tools.recording.sink import RerunSink  # noqa: PLC0415  (rerun only when recording)
+
+    with RerunSink(path, application_id="walter_eval_vision", blueprint=None) as sink:
+        sink.log_config(cfg)
+        for name, (q0, q1) in QUANTITIES.items():
+            est = np.where(rec.seen[name][:, None], rec.est[name], np.nan)
+            truth = rec.truth[name]
+            frames = np.arange(len(est))
+            sink.log_curves(f"vision/{name}", "step", frames, {
+                f"estimate/{q0}": est[:, 0], f"estimate/{q1}": est[:, 1],
+                f"truth/{q0}": truth[:, 0], f"truth/{q1}": truth[:, 1],
+                "seen": rec.seen[name].astype(float)})

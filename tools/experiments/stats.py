@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import numpy as np
-from scipy import stats
 
 
 def mean_ci95(values) -> dict[str, float]:
@@ -13,6 +12,8 @@ def mean_ci95(values) -> dict[str, float]:
         return {"mean": float("nan"), "ci95": float("nan")}
     if x.size == 1:
         return {"mean": float(x[0]), "ci95": float("nan")}
+    from scipy import stats  # noqa: PLC0415 (scipy.stats costs ~1 s to import)
+
     half = stats.t.ppf(0.975, x.size - 1) * x.std(ddof=1) / np.sqrt(x.size)
     return {"mean": float(x.mean()), "ci95": float(half)}
 

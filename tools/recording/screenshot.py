@@ -1,6 +1,6 @@
 """Screenshot of a recording in the Rerun web viewer, taken by headless Chromium.
 
-    python -m tools.recording.screenshot RUN.rrd OUT.png [--wait-s 300] [--size 1600x900]
+    walter replay RUN --screenshot OUT.png [--wait-s 300] [--size 1600x900]
 
 Serves ``RUN.rrd`` with ``rerun --serve-web`` on 127.0.0.1 (as ``walter replay --web``),
 starts Debian's ``chromium`` headless with software WebGL (SwiftShader), drives it over
@@ -10,7 +10,6 @@ catches only the loading screen, hence the protocol.
 """
 from __future__ import annotations
 
-import argparse
 import asyncio
 import base64
 import json
@@ -24,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tools.cli.replay import resolve_recording, start_viewer, stop_viewer, viewer_command, web_url
+from tools.recording.viewer import resolve_recording, start_viewer, stop_viewer, viewer_command, web_url
 from tools.experiments.io import write_bytes
 from modules.errors import UserError
 
@@ -136,32 +135,22 @@ def _eye_behind_avatar(rrd: Path) -> tuple:
     return position.tolist(), target.tolist()
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m tools.recording.screenshot",
-                                     description=__doc__.split("\n\n")[0])
-    parser.add_argument("run", help="run folder or .rrd file")
-    parser.add_argument("out", help="PNG file to write")
-    parser.add_argument("--wait-s", type=float, default=300.0,
-                        help="at most this many seconds for the viewer to load and settle")
-    parser.add_argument("--size", default="1600x900", help="viewport WIDTHxHEIGHT in pixels")
-    parser.add_argument("--eye", type=float, nargs=6, default=None,
-                        metavar=("X", "Y", "Z", "TX", "TY", "TZ"),
-                        help="3-D view camera position and look target (world frame)")
-    args = parser.parse_args(argv)
-    width, height = (int(v) for v in args.size.lower().split("x"))
-    rrd = resolve_recording(args.run)
+def take_screenshot(run, out, *, width: int = 1600, height: int = 900, wait_s: float = 300.0,
+                    eye=None) -> Path:
+    """Save what the web viewer shows of ``run`` (a run folder or .rrd) as PNG ``out``.
+
+    ``eye``: ((x, y, z), (tx, ty, tz)) of the 3-D view camera, world frame; None = behind
+    the avatar's last position. Raises ``UserError`` when no chromium is installed.
+    """
+    if shutil.which("chromium") is None and shutil.which("chromium-browser") is None:
+        raise UserError("--screenshot: no chromium on PATH (Debian: apt-get install chromium)")
+    rrd = resolve_recording(run)
     from tools.recording.blueprint import default_blueprint
     from tools.recording.read import read_rrd
 
-    eye = _eye_behind_avatar(rrd) if args.eye is None else (args.eye[:3], args.eye[3:])
+    eye = _eye_behind_avatar(rrd) if eye is None else eye
     with tempfile.TemporaryDirectory(prefix="walter-shot-") as tmp:
         rbl = Path(tmp) / "shot.rbl"  # the default layout, its time cursor on the last step
         default_blueprint(follow=True, eye=eye, compact=True).save(read_rrd(rrd).application_id, rbl)
-        screenshot(rrd, Path(args.out), width=width, height=height, wait_s=args.wait_s,
-                   extra_files=[rbl])
-    print(f"wrote {args.out}")
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())
+        screenshot(rrd, Path(out), width=width, height=height, wait_s=wait_s, extra_files=[rbl])
+    return Path(out)

@@ -1,4 +1,5 @@
-"""The Rerun sink: the ONLY module of walter that imports ``rerun`` (rerun-sdk 0.41).
+"""The Rerun sink (rerun-sdk 0.41); ``tools/recording/`` is the only package of walter that
+imports ``rerun`` (tests/test_import_rules.py).
 
 Callers hand it plain numpy arrays and dicts; it turns them into Rerun entities on the
 timelines ``step`` (decision step, sequence), ``episode`` (sequence) and ``sim_time``
