@@ -11,8 +11,20 @@ the paper's results state (all configurable):
 Intersections are MuJoCo distance queries (``mj_geomDistance``) between the avatar's
 footprint — a vertical cylinder of radius ``Avatar.body_radius_m`` on a mocap body moved
 along the step's path substeps — and every geom of the props. The reward returned to the
-agent is G = sum of the rewards of the ACTIVE modules (Eq. 12); the individual rewards and
-the ground truth go to observations for evaluation only.
+agent is G = sum of the rewards of the ACTIVE modules (Eq. 12).
+
+What the agent sees and what only the evaluation sees are kept apart:
+
+* observations (``task_observables``, all bounded): ``litter_state``, ``obstacle_state``,
+  ``walkway_state`` — each module's state 0..440, its ground truth discretised without
+  noise (``modules.perception.truth.module_state``: ``modules.discretize.object_state`` /
+  ``walkway_state``), for all three modules whether active or not; ``active_modules``
+  (3,) int8 0/1 in ``MODULES`` order; and, with ``TaskConfig.ego_image``, ``ego_image``.
+* evaluation only, never an observation: ``evaluation(physics)`` (the per-module rewards,
+  the continuous ground truth, the litter left, the step count), ``ground_truth(physics)``,
+  ``module_rewards``, ``last_hits``, ``last_on_walkway``, ``last_step_info``. The learners
+  of the paper never see the individual rewards (they learn from G, Eq. 13-15); keeping
+  them out of the timestep means no agent can consume them by accident.
 """
 from __future__ import annotations
 
@@ -25,7 +37,9 @@ from dm_control import composer
 from dm_control.composer.observation import observable
 from dm_env import specs
 
-from modules.constants import ACTIONS_DEG, DEFAULT_REWARDS, MODULES, check_modules
+from modules.constants import (ACTIONS_DEG, DEFAULT_REWARDS, MODULES, N_STATES, TRUTH_KEYS,
+                               check_modules)
+from modules.perception.truth import module_state
 from scenes import layout as layout_lib
 
 _REMOVED_Z_M = -10.0
@@ -73,6 +87,19 @@ class TaskConfig:
         if self.image_width < 8 or self.image_height < 8:
             raise ValueError(f"image_width, image_height = {self.image_width}, "
                              f"{self.image_height}: must be >= 8")
+
+
+class _BoundedObservable(observable.Generic):
+    """A ``Generic`` observable that declares its bounded spec (composer then exposes it)."""
+
+    def __init__(self, raw_observation_callable, spec: specs.BoundedArray) -> None:
+        super().__init__(raw_observation_callable)
+        self._spec = spec
+        self.enabled = True
+
+    @property
+    def array_spec(self) -> specs.BoundedArray:
+        return self._spec
 
 
 class WalkwayTask(composer.Task):
@@ -149,22 +176,46 @@ class WalkwayTask(composer.Task):
         return self._task_observables
 
     def _make_observables(self) -> dict:
-        obs = {
-            "nearest_litter": observable.Generic(lambda p: self.ground_truth(p)["nearest_litter"]),
-            "nearest_obstacle": observable.Generic(lambda p: self.ground_truth(p)["nearest_obstacle"]),
-            "walkway": observable.Generic(lambda p: self.ground_truth(p)["walkway"]),
-            "module_rewards": observable.Generic(lambda p: self._module_rewards.copy()),
-            "active_modules": observable.Generic(
-                lambda p: np.array([m in self._active for m in MODULES], dtype=np.float64)),
-        }
+        """What the agent may see (module docstring); every spec is bounded."""
+        obs = {f"{m}_state": _BoundedObservable(
+            lambda p, m=m: np.int64(self._state(p, m)),
+            specs.BoundedArray((), np.int64, 0, N_STATES - 1, name=f"{m}_state"))
+            for m in MODULES}
+        obs["active_modules"] = _BoundedObservable(
+            lambda p: np.array([m in self._active for m in MODULES], dtype=np.int8),
+            specs.BoundedArray((len(MODULES),), np.int8, 0, 1, name="active_modules"))
         if self.config.ego_image:
-            obs["ego_image"] = observable.Generic(lambda p: self._ego.render())
-        for o in obs.values():
-            o.enabled = True
+            shape = (self.config.image_height, self.config.image_width, 3)
+            obs["ego_image"] = _BoundedObservable(
+                lambda p: self._ego.render(),
+                specs.BoundedArray(shape, np.uint8, 0, 255, name="ego_image"))
         return obs
 
+    def _state(self, physics, module: str) -> int:
+        return module_state(module, self.ground_truth(physics)[TRUTH_KEYS[module]])
+
+    def module_states(self, physics) -> dict[str, int]:
+        """{module: state 0..440}: the noiseless states of the observation, as ints."""
+        return {m: self._state(physics, m) for m in MODULES}
+
+    def evaluation(self, physics) -> dict:
+        """Evaluation-only quantities after the last step (never part of an observation).
+
+        Returns ``module_rewards`` {module: float} (each module's reward on the last step,
+        0 after a reset), ``active_modules`` tuple of names, ``litter_remaining`` int,
+        ``step`` int (decision steps taken this episode), and the ``ground_truth`` arrays
+        ``nearest_litter``, ``nearest_obstacle``, ``walkway`` (2,) float64 and
+        ``on_walkway`` () bool. The Gymnasium adapter returns this dict as ``info``.
+        """
+        return {"module_rewards": self.module_rewards, "active_modules": self._active,
+                "litter_remaining": int(self._litter_present.sum()), "step": self._steps,
+                **self.ground_truth(physics)}
+
     def ground_truth(self, physics) -> dict[str, np.ndarray]:
-        """Evaluation-only state of the avatar (see scenes.layout conventions).
+        """Evaluation-only continuous state of the avatar (see scenes.layout conventions).
+
+        The observed module states are these values discretised; the values themselves
+        are for evaluation, the truth stand-in and privileged perception.
 
         Returns float64 arrays: nearest_litter (2,) [distance_m, angle_rad] over litter
         still present (inf, 0 when none); nearest_obstacle (2,); walkway (2,)
@@ -172,7 +223,7 @@ class WalkwayTask(composer.Task):
         """
         layout = self._arena.layout
         xy, heading = self._avatar.xy(physics), self._avatar.heading_rad(physics)
-        # the three observables ask for it once each per step: compute it once per state
+        # the three state observables ask for it once each per step: compute it once
         key = (id(layout), xy.tobytes(), float(heading), self._litter_present.tobytes())
         if self._truth_cache is not None and self._truth_cache[0] == key:
             return {k: v.copy() for k, v in self._truth_cache[1].items()}

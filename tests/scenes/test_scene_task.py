@@ -7,7 +7,8 @@ import pytest
 from avatar.walker import AvatarConfig
 from scenes.env import make_env
 from scenes.layout import Layout
-from modules.constants import MODULES
+from modules.constants import MODULES, TRUTH_KEYS
+from modules.perception.truth import module_state
 from scenes.task import TaskConfig
 
 STRAIGHT = 2  # action index of a 0 deg heading change
@@ -44,7 +45,7 @@ def test_walking_into_litter_gives_one_reward_and_removes_it():
     assert not env.task.litter_present[0]
     frame = env.physics.bind(env.task.arena.prop_frames("litter")[0])
     assert frame.xpos[2] < -1.0  # moved below the ground, out of sight
-    assert math.isinf(steps[-1][0].observation["nearest_litter"][0])
+    assert math.isinf(env.task.ground_truth(env.physics)["nearest_litter"][0])
 
 
 def test_obstacle_reward_is_zero_exactly_on_intersecting_steps():
@@ -105,10 +106,11 @@ def test_episode_truncates_after_episode_steps_with_discount_one():
 
 def test_ground_truth_follows_conventions():
     env = _env(_layout(litter=[[5.0, 2.0]], obstacles=[[5.0, -1.0]]))
-    ts = env.reset()
-    d, a = ts.observation["nearest_litter"]
+    env.reset()
+    truth = env.task.ground_truth(env.physics)
+    d, a = truth["nearest_litter"]
     assert d == pytest.approx(math.hypot(4.0, 2.0), abs=0.02) and a > 0  # left
-    d, a = ts.observation["nearest_obstacle"]
+    d, a = truth["nearest_obstacle"]
     assert d == pytest.approx(math.hypot(4.0, 1.0), abs=0.02) and a < 0  # right
     env.step(4)  # turn left 15 deg and walk
     offset, heading = env.task.ground_truth(env.physics)["walkway"]
@@ -131,3 +133,20 @@ def test_bad_action_and_module_names_raise():
         env.step(7)
     with pytest.raises(ValueError, match="modules"):
         env.task.set_active(["litter", "food"])
+
+
+def test_observation_is_the_noiseless_discretised_ground_truth():
+    # litter at (4, 2) and obstacle at (4, -1) from the start: d' = log(1 + d) in 20 bins
+    # of log(21) / 20 below 20 m, angles in 21 bins of 100/21 deg over +-50 deg.
+    # litter: d = 4.472 -> 11.17 -> bin 11; 26.57 deg -> (26.57 + 50) / 4.762 = 16.08 -> 16
+    # obstacle: d = 4.123 -> 10.73 -> 10; -14.04 deg -> 7.55 -> 7; walkway (0 m, 0 rad) -> 10, 10
+    env = _env(_layout(litter=[[5.0, 2.0]], obstacles=[[5.0, -1.0]]))
+    ts = env.reset()
+    assert {k: int(ts.observation[f"{k}_state"]) for k in MODULES} == {
+        "litter": 11 * 21 + 16, "obstacle": 10 * 21 + 7, "walkway": 10 * 21 + 10}
+    for action in (4, 4, 0, 2):
+        ts = env.step(action)
+        truth = env.task.ground_truth(env.physics)
+        expected = {m: module_state(m, truth[TRUTH_KEYS[m]]) for m in MODULES}
+        assert {m: int(ts.observation[f"{m}_state"]) for m in MODULES} == expected
+        assert env.task.module_states(env.physics) == expected
