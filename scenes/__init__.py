@@ -21,14 +21,9 @@ import re
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 from scenes.env import load, make_env  # noqa: E402
-from scenes.spec import preset_names  # noqa: E402
+from scenes.spec import preset_names as presets  # noqa: E402
 
 GYM_ENTRY_POINT = "scenes.gym_env:WalkwayGymEnv"
-
-
-def presets() -> list[str]:
-    """Names of the shipped scene presets (``assets/presets/*.toml``), sorted."""
-    return preset_names()
 
 
 def gym_id(preset: str) -> str:

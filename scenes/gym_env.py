@@ -6,7 +6,8 @@ Registered by ``import scenes`` as ``walter/Sidewalk-v0`` (default preset) and
     import gymnasium, scenes
     env = gymnasium.make("walter/Sidewalk-v0")
 
-``reset(seed=..., options={"active_modules": [...]})`` → (obs, info);
+``reset(seed=..., options={"active_modules": [...]})`` → (obs, info) (the active set
+stays until changed again);
 ``step(action)`` → (obs, G, terminated=False, truncated at ``episode_steps``, info).
 
 The observation is what the agent may see, every space bounded: ``litter_state``,
