@@ -143,6 +143,16 @@ def walkway_state(offset_m, heading_rad, config: WalkwayBinsConfig = WalkwayBins
     return offset_bin(offset_m, config) * config.n_bins + heading_bin(heading_rad, config)
 
 
+def module_state(name: str, value) -> int:
+    """Discrete state 0..440 of module ``name`` from its (2,) value: [distance_m, angle_rad]
+    for litter / obstacle (``object_state``), [offset_m, heading_rad] for the walkway
+    (``walkway_state``); default bins."""
+    value = np.asarray(value, float)
+    if name == "walkway":
+        return int(walkway_state(value[0], value[1]))
+    return int(object_state(value[0], value[1]))
+
+
 def split_state(state, n_bins: int = 21) -> tuple[np.ndarray, np.ndarray]:
     """(first_bin, second_bin) of a state index: (distance, angle) or (offset, heading)."""
     s = np.asarray(state)

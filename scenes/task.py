@@ -17,9 +17,9 @@ What the agent sees and what only the evaluation sees are kept apart:
 
 * observations (``task_observables``, all bounded): ``litter_state``, ``obstacle_state``,
   ``walkway_state`` — each module's state 0..440, its ground truth discretised without
-  noise (``modules.perception.truth.module_state``: ``modules.discretize.object_state`` /
-  ``walkway_state``), for all three modules whether active or not; ``active_modules``
-  (3,) int8 0/1 in ``MODULES`` order; and, with ``TaskConfig.ego_image``, ``ego_image``.
+  noise (``modules.discretize.module_state``, default bins), for all three modules whether
+  active or not; ``active_modules`` (3,) int8 0/1 in ``MODULES`` order; and, with
+  ``TaskConfig.ego_image``, ``ego_image`` (H, W, 3) uint8.
 * evaluation only, never an observation: ``evaluation(physics)`` (the per-module rewards,
   the continuous ground truth, the litter left, the step count), ``ground_truth(physics)``,
   ``module_rewards``, ``last_hits``, ``last_on_walkway``, ``last_step_info``. The learners
@@ -39,7 +39,7 @@ from dm_env import specs
 
 from modules.constants import (ACTIONS_DEG, DEFAULT_REWARDS, MODULES, N_STATES, TRUTH_KEYS,
                                check_modules)
-from modules.perception.truth import module_state
+from modules.discretize import module_state
 from scenes import layout as layout_lib
 
 _REMOVED_Z_M = -10.0

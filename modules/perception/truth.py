@@ -9,16 +9,8 @@ from __future__ import annotations
 import numpy as np
 
 from modules.constants import TRUTH_KEYS
-from modules.discretize import object_state, walkway_state
+from modules.discretize import module_state  # noqa: F401  (also imported from here)
 from modules.perception.core import PerceptionStep
-
-
-def module_state(name: str, value: np.ndarray) -> int:
-    """Discrete state 0..440 of a module from its ground-truth (2,) value."""
-    value = np.asarray(value, float)
-    if name == "walkway":
-        return int(walkway_state(value[0], value[1]))
-    return int(object_state(value[0], value[1]))
 
 
 def truth_from_observation(observation: dict) -> dict[str, np.ndarray]:

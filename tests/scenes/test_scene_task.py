@@ -8,7 +8,7 @@ from avatar.walker import AvatarConfig
 from scenes.env import make_env
 from scenes.layout import Layout
 from modules.constants import MODULES, TRUTH_KEYS
-from modules.perception.truth import module_state
+from modules.discretize import module_state
 from scenes.task import TaskConfig
 
 STRAIGHT = 2  # action index of a 0 deg heading change
