@@ -10,7 +10,12 @@ from modules import discretize as dz
 from modules.perception.measurement import Measurement
 
 COLOURS = {"litter": (255, 255, 0), "obstacle": (0, 255, 255), "walkway": (255, 128, 0)}
-"""Annotation colours (RGB) per routine: yellow, cyan, orange."""
+"""Annotation colours (RGB) per routine: yellow, cyan, orange (bright: the text they write
+sits on the dark strip above the image, boxes and lines on the image)."""
+STRIP_RGB = (25, 25, 25)
+"""Background of the text strip above an annotated image."""
+LINE_PX = 12
+"""Height of one text line in that strip."""
 
 
 def state_text(name: str, m: Measurement) -> str:
@@ -26,10 +31,12 @@ def state_text(name: str, m: Measurement) -> str:
 
 def annotate(rgb: np.ndarray, measurements: Mapping[str, Measurement], *,
              scale: int = 3) -> np.ndarray:
-    """Upscaled copy (H*scale, W*scale, 3) uint8 of rgb with the measurements drawn.
+    """Upscaled copy of rgb with the measurements drawn, below a dark text strip:
+    (text_strip_px(len(measurements)) + H*scale, W*scale, 3) uint8.
 
     Objects: bounding box and contact pixel; walkway: both fitted edges; one text line
-    per routine (value and state index) at the top.
+    per routine (value and state index, in the routine's colour) in the strip, so that
+    the labels stay readable over a light sky and cover none of the image.
     """
     if scale < 1:
         raise ValueError(f"scale={scale}: must be >= 1")
@@ -46,9 +53,17 @@ def annotate(rgb: np.ndarray, measurements: Mapping[str, Measurement], *,
                 if np.isfinite(line).all():
                     p0, p1 = (tuple(int(round(c * scale)) for c in pt) for pt in line)
                     cv2.line(img, p0, p1, col, 1, cv2.LINE_AA)
-        cv2.putText(img, state_text(name, m), (3, 11 + 11 * k), cv2.FONT_HERSHEY_SIMPLEX,
-                    0.33, col, 1, cv2.LINE_AA)
-    return img
+    strip = np.empty((text_strip_px(len(measurements)), img.shape[1], 3), np.uint8)
+    strip[:] = STRIP_RGB
+    for k, (name, m) in enumerate(measurements.items()):
+        cv2.putText(strip, state_text(name, m), (3, 10 + LINE_PX * k), cv2.FONT_HERSHEY_SIMPLEX,
+                    0.35, COLOURS.get(name, (255, 255, 255)), 1, cv2.LINE_AA)
+    return np.vstack([strip, img])
+
+
+def text_strip_px(n_lines: int) -> int:
+    """Height (pixels) of annotate()'s text strip for ``n_lines`` routines."""
+    return LINE_PX * n_lines + 3
 
 
 def contact_sheet(tiles: list[np.ndarray], *, cols: int = 4) -> np.ndarray:

@@ -5,6 +5,7 @@ import pytest
 from vision_scenes import Pose, SceneRenderer, scene_xml
 
 from modules.vision import VisualRoutines, annotate, contact_sheet, state_text
+from modules.vision.draw import text_strip_px
 
 
 @pytest.fixture(scope="module")
@@ -36,8 +37,12 @@ def test_annotate_draws_and_upscales(frame):
     ms = VisualRoutines().measure_all(rgb, intr, pos, rot)
     img = annotate(rgb, ms, scale=3)
     plain = cv2.resize(rgb, None, fx=3, fy=3, interpolation=cv2.INTER_NEAREST)
-    assert img.shape == (288, 384, 3) and img.dtype == np.uint8
-    assert (img != plain).any(axis=2).mean() > 0.005
+    strip = text_strip_px(3)
+    assert img.shape == (strip + 288, 384, 3) and img.dtype == np.uint8
+    assert (img[strip:] != plain).any(axis=2).mean() > 0.005, "boxes and edges on the image"
+    # the labels sit on a dark strip (readable over a light sky): dark background, bright text
+    top = img[:strip].astype(int)
+    assert np.median(top) < 40 and top.max() > 200
     assert "s" in state_text("litter", ms["litter"]) and "not seen" in state_text(
         "litter", type(ms["litter"]).not_seen())
 

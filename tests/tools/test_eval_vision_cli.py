@@ -8,6 +8,8 @@ import cv2
 import numpy as np
 import pytest
 
+from modules.vision.draw import text_strip_px
+
 ROUTINES = ("litter", "obstacle", "walkway")
 OBJECT_ERRS = ("angle_error_deg", "distance_error_m", "distance_error_rel")
 WALKWAY_ERRS = ("offset_error_m", "heading_error_deg")
@@ -72,10 +74,12 @@ def test_figures_are_nontrivial_images(tiny_run):
     assert res.returncode == 0, res.stderr
     sheet = cv2.imread(str(out / "frames.png"))
     assert sheet is not None
-    # 8 tiles of (96 * 3 + 40) x (128 * 3) in 4 columns
-    assert sheet.shape == (2 * (96 * 3 + 40), 4 * 128 * 3, 3)
+    # 8 tiles of (estimates strip + 96 * 3 + truth strip 40) x (128 * 3) in 4 columns
+    strip = text_strip_px(3)
+    assert sheet.shape == (2 * (strip + 96 * 3 + 40), 4 * 128 * 3, 3)
     assert sheet.std() > 20 and len(np.unique(sheet.reshape(-1, 3), axis=0)) > 100
-    top = sheet[: 96 * 3 // 2, : 128 * 3]          # sky in the first tile
+    assert np.median(sheet[:strip, : 128 * 3]) < 40, "estimates on a dark strip"
+    top = sheet[strip: strip + 96 * 3 // 2, : 128 * 3]   # sky in the first tile
     assert (top[..., 0].astype(int) > top[..., 2]).mean() > 0.5  # BGR: blue-ish sky
     errors = cv2.imread(str(out / "errors.png"))
     assert errors is not None and errors.shape[0] > 500 and errors.shape[1] > 1000

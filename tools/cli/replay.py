@@ -1,13 +1,17 @@
 """``walter replay RUN_DIR|FILE.rrd``: show a recorded run in the Rerun viewer.
 
 Opens the native viewer when a display exists (``DISPLAY`` / ``WAYLAND_DISPLAY``),
-otherwise (or with ``--web``) serves the web viewer on 127.0.0.1 and prints its URL;
-``--screenshot OUT.png`` instead saves what the web viewer shows (headless Chromium).
-The viewer itself is ``tools.recording.viewer``.
+otherwise (or with ``--web``) serves the web viewer on ``--bind`` (127.0.0.1) and prints
+its URL once, with the ``ssh -L`` line that opens it from another computer.
+``--episode N`` first writes a temporary recording holding only episode N.
+``--screenshot OUT.png`` saves a PNG of the web viewer taken by headless Chromium
+instead (of RUN, or with ``--url`` of a viewer already being served).
+The viewer itself lives in ``tools/recording/viewer.py``.
 """
 from __future__ import annotations
 
 import signal
+import sys
 import tempfile
 from pathlib import Path
 
@@ -15,28 +19,148 @@ from modules.errors import UserError
 
 
 def register(sub) -> None:
-    parser = sub.add_parser("replay", help="show a run's Rerun recording (native or web viewer)",
-                            description="Show a recorded run: the native Rerun viewer where a "
-                                        "display exists, otherwise the web viewer on 127.0.0.1 "
-                                        "(its URL is printed).")
-    parser.add_argument("run", metavar="RUN_DIR|FILE.rrd",
+    parser = sub.add_parser(
+        "replay", help="show a run's Rerun recording (native or web viewer, or a screenshot)",
+        description="Show a recorded run: the native Rerun viewer where a display exists, "
+                    "otherwise the web viewer on --bind (its URL and the ssh line to open it "
+                    "from another computer are printed); --screenshot saves a PNG instead.")
+    parser.add_argument("run", metavar="RUN_DIR|FILE.rrd", nargs="?",
                         help="a run folder (its run.rrd is shown) or an .rrd file")
     parser.add_argument("--episode", type=int, default=None, metavar="N",
-                        help="show only episode N (0-based)")
+                        help="show only episode N (0-based, as in summary.json)")
     parser.add_argument("--web", action="store_true",
                         help="serve the web viewer even if a display exists")
-    parser.add_argument("--port", type=int, default=9876,
-                        help="gRPC port of the web viewer's data server (default 9876)")
-    parser.add_argument("--web-port", type=int, default=9090,
-                        help="HTTP port of the web viewer (default 9090)")
-    parser.add_argument("--screenshot", metavar="OUT.png", default=None,
-                        help="save what the web viewer shows as PNG instead of serving it "
-                             "(headless Debian chromium; waits until the view settles)")
+    parser.add_argument("--bind", default=None, metavar="ADDR",
+                        help="address the web viewer listens on (default 127.0.0.1: this "
+                             "machine only, reach it from elsewhere with ssh -L; 0.0.0.0 "
+                             "= every interface, anyone on the network can connect)")
+    parser.add_argument("--port", type=int, default=None,
+                        help="gRPC port of the web viewer's data server (default 9876; "
+                             "with --screenshot a free one)")
+    parser.add_argument("--web-port", type=int, default=None,
+                        help="HTTP port of the web viewer page (default 9090; with "
+                             "--screenshot a free one)")
+    parser.add_argument("--screenshot", default=None, metavar="OUT.png",
+                        help="save a PNG of the web viewer (headless Chromium) and exit")
+    parser.add_argument("--url", default=None,
+                        help="with --screenshot: take it of the viewer already served at "
+                             "this URL (e.g. through an ssh forward) instead of serving RUN")
     parser.add_argument("--wait-s", type=float, default=300.0,
-                        help="--screenshot: at most this many seconds to load and settle")
-    parser.add_argument("--size", default="1600x900",
-                        help="--screenshot: viewport WIDTHxHEIGHT in pixels (default 1600x900)")
+                        help="with --screenshot: at most this many seconds for the viewer "
+                             "to load and settle (default 300)")
+    parser.add_argument("--size", default="1600x900", metavar="WxH",
+                        help="with --screenshot: viewport in pixels (default 1600x900)")
     parser.set_defaults(func=run)
+
+
+def _check_args(args) -> None:
+    for name in ("port", "web_port"):
+        value = getattr(args, name)
+        if value is not None and not 1 <= value <= 65535:
+            raise UserError(f"--{name.replace('_', '-')} {value}: must be in 1..65535")
+    if args.episode is not None and args.episode < 0:
+        raise UserError(f"--episode {args.episode}: must be >= 0")
+    if args.url is not None and args.screenshot is None:
+        raise UserError(f"--url {args.url!r}: only with --screenshot")
+    if (args.run is None) == (args.url is None):
+        raise UserError("give RUN_DIR|FILE.rrd, or --screenshot OUT.png --url URL")
+    if args.screenshot is not None and not args.screenshot.lower().endswith(".png"):
+        raise UserError(f"--screenshot {args.screenshot!r}: must end in .png")
+    if not args.wait_s > 0:
+        raise UserError(f"--wait-s {args.wait_s}: must be > 0")
+
+
+def _size(text: str) -> tuple[int, int]:
+    try:
+        width, height = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise UserError(f"--size {text!r}: must be WIDTHxHEIGHT, e.g. 1600x900") from None
+    if not (200 <= width <= 8000 and 200 <= height <= 8000):
+        raise UserError(f"--size {text!r}: width and height must be in 200..8000")
+    return width, height
+
+
+def run(args) -> int:
+    _check_args(args)
+    from tools.recording import viewer
+
+    bind = viewer.check_bind(args.bind or viewer.DEFAULT_BIND)
+    if args.screenshot is not None:
+        return _screenshot(args, bind)
+    path = viewer.resolve_recording(args.run)
+    web = args.web or not viewer.has_display()
+    port = args.port or viewer.DEFAULT_PORT
+    web_port = args.web_port or viewer.DEFAULT_WEB_PORT
+    if web:
+        viewer.check_ports_free(bind, {"--port": port, "--web-port": web_port})
+    what = f"{path}" + ("" if args.episode is None else f", episode {args.episode} only")
+    with tempfile.TemporaryDirectory(prefix="walter-replay-") as tmp:
+        files = [path] if args.episode is None else viewer.write_episode(path, args.episode, Path(tmp))
+        cmd = viewer.viewer_command(files, web=web, bind=bind, port=port, web_port=web_port)
+        proc = viewer.start_viewer(cmd)
+        previous = _stop_on_signals()
+        try:
+            if web:
+                try:
+                    viewer.wait_http(f"http://{bind}:{web_port}/", 60, proc)
+                except (OSError, RuntimeError) as exc:
+                    raise UserError(f"the web viewer did not start ({exc})") from None
+                _print_web(what, bind, port, web_port)
+            else:
+                print(f"walter replay: showing {what} in the Rerun viewer (Ctrl-C to stop)",
+                      flush=True)
+            status = proc.wait()
+            if status != 0:
+                print(f"walter replay: the viewer exited with status {status}", file=sys.stderr)
+            return status
+        except KeyboardInterrupt:
+            print("\nwalter replay: stopped the viewer", file=sys.stderr, flush=True)
+            return 0
+        finally:
+            viewer.stop_viewer(proc)
+            for sig, handler in previous.items():
+                signal.signal(sig, handler)
+
+
+def _print_web(what: str, bind: str, port: int, web_port: int) -> None:
+    from tools.recording import viewer
+
+    url = viewer.web_url(port, web_port, viewer.url_host(bind))
+    lines = [f"walter replay: serving {what} in the Rerun web viewer", "", f"  {url}", ""]
+    if bind in ("127.0.0.1", "::1"):
+        lines += ["From another computer: forward both ports, then open the same URL there:",
+                  f"  {viewer.ssh_forward(port, web_port, 'USER@THIS_HOST')}", ""]
+    else:
+        lines += [f"Listening on {bind}: anyone who can reach this machine can open it.", ""]
+    lines.append("Ctrl-C stops the viewer.")
+    print("\n".join(lines), flush=True)
+
+
+def _screenshot(args, bind: str) -> int:
+    from tools.recording import screenshot as shot
+
+    width, height = _size(args.size)
+    out = Path(args.screenshot)
+    if not out.parent.is_dir():
+        raise UserError(f"--screenshot {args.screenshot!r}: folder {str(out.parent)!r} does not exist")
+    if args.url is not None:
+        from tools.experiments.io import write_bytes
+
+        shot.find_browser()
+        write_bytes(out, shot.capture(args.url, width=width, height=height, wait_s=args.wait_s))
+        print(f"walter replay: wrote {out} (of {args.url})")
+        return 0
+    from tools.recording import viewer
+
+    path = viewer.resolve_recording(args.run)
+    shot.find_browser()  # no browser: one line before the episode is cut
+    with tempfile.TemporaryDirectory(prefix="walter-replay-") as tmp:
+        rrd = path if args.episode is None else viewer.write_episode(path, args.episode, Path(tmp))[0]
+        shot.screenshot(rrd, out, width=width, height=height, wait_s=args.wait_s, bind=bind,
+                        port=args.port, web_port=args.web_port)
+    what = "" if args.episode is None else f", episode {args.episode}"
+    print(f"walter replay: wrote {out} (screenshot of {path}{what})")
+    return 0
 
 
 def _interrupt(signum, frame):
@@ -50,48 +174,3 @@ def _stop_on_signals() -> dict:
     for sig in (signal.SIGINT, signal.SIGTERM):
         previous[sig] = signal.signal(sig, _interrupt)
     return previous
-
-
-def run(args) -> int:
-    for name in ("port", "web_port"):
-        if not 1 <= getattr(args, name) <= 65535:
-            raise UserError(f"--{name.replace('_', '-')} {getattr(args, name)}: must be in 1..65535")
-    if args.episode is not None and args.episode < 0:
-        raise UserError(f"--episode {args.episode}: must be >= 0")
-    from tools.recording.viewer import (has_display, resolve_recording, start_viewer,  # noqa: PLC0415
-                                        stop_viewer, viewer_command, web_url, write_episode)
-
-    if args.screenshot is not None:
-        return _screenshot(args)
-    path = resolve_recording(args.run)
-    web = args.web or not has_display()
-    with tempfile.TemporaryDirectory(prefix="walter-replay-") as tmp:
-        files = [path] if args.episode is None else write_episode(path, args.episode, Path(tmp))
-        cmd = viewer_command(files, web=web, port=args.port, web_port=args.web_port)
-        if web:
-            print(f"walter replay: serving {path} on {web_url(args.port, args.web_port)} "
-                  "(Ctrl-C to stop)", flush=True)
-        proc = start_viewer(cmd)
-        previous = _stop_on_signals()
-        try:
-            return proc.wait()
-        except KeyboardInterrupt:
-            return 0
-        finally:
-            stop_viewer(proc)
-            for sig, handler in previous.items():
-                signal.signal(sig, handler)
-
-
-def _screenshot(args) -> int:
-    from tools.recording.screenshot import take_screenshot  # noqa: PLC0415
-
-    try:
-        width, height = (int(v) for v in args.size.lower().split("x"))
-    except ValueError:
-        raise UserError(f"--size {args.size!r}: expected WIDTHxHEIGHT, e.g. 1600x900") from None
-    if not (16 <= width <= 8192 and 16 <= height <= 8192 and args.wait_s > 0):
-        raise UserError(f"--size {args.size!r} / --wait-s {args.wait_s}: size in 16..8192, "
-                        "wait > 0")
-    print(f"wrote {take_screenshot(args.run, args.screenshot, width=width, height=height, wait_s=args.wait_s)}")
-    return 0

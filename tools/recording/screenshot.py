@@ -1,124 +1,123 @@
-"""Screenshot of a recording in the Rerun web viewer, taken by headless Chromium.
+"""A PNG of a recording in the Rerun web viewer, taken by a headless Chromium.
 
-    walter replay RUN --screenshot OUT.png [--wait-s 300] [--size 1600x900]
-
-Serves ``RUN.rrd`` with ``rerun --serve-web`` on 127.0.0.1 (as ``walter replay --web``),
-starts Debian's ``chromium`` headless with software WebGL (SwiftShader), drives it over
-the DevTools protocol (``websockets``), waits until the viewer has loaded the data and
-two screenshots 10 s apart agree (at most ``--wait-s``), and saves the last one. Chromium's one-shot ``--screenshot`` flag
-catches only the loading screen, hence the protocol.
+``walter replay RUN --screenshot OUT.png`` serves the recording with the web viewer on
+127.0.0.1 (free ports unless given), opens it in the system's Chromium (Debian's
+``chromium``; no browser is downloaded) driven by Playwright with software WebGL
+(SwiftShader), and saves the page once it has stopped changing: the viewer ingests and
+decodes slowly without a GPU, so the page is captured every ``poll_s`` seconds until
+``stable`` captures in a row agree below the top bar (whose latency counter always ticks)
+and at least ``min_wait_s`` have passed, or ``wait_s`` has passed. Chromium's one-shot
+``--screenshot`` flag catches only the loading screen, hence the browser automation.
 """
 from __future__ import annotations
 
-import asyncio
-import base64
-import json
+import contextlib
+import os
 import shutil
 import socket
 import subprocess
 import tempfile
 import time
-import urllib.request
 from pathlib import Path
 
 import numpy as np
 
-from tools.recording.viewer import resolve_recording, start_viewer, stop_viewer, viewer_command, web_url
-from tools.experiments.io import write_bytes
 from modules.errors import UserError
+from tools.experiments.io import write_bytes
+from tools.recording.viewer import (check_ports_free, start_viewer, stop_viewer, viewer_command,
+                                    wait_http, web_url)
+
+BROWSERS = ("chromium", "chromium-browser", "google-chrome", "google-chrome-stable")
+"""Executables looked for on PATH (``WALTER_CHROMIUM`` = a path overrides them)."""
+CHROMIUM_ARGS = ("--no-sandbox", "--enable-unsafe-swiftshader", "--use-angle=swiftshader",
+                 "--ignore-gpu-blocklist")
+"""Root in a container needs ``--no-sandbox``; WebGL through SwiftShader needs the rest."""
+TOP_BAR_PX = 40
 
 
-def _free_port() -> int:
+def find_browser() -> str:
+    """Path of a Chromium executable; UserError (one line) when there is none."""
+    env = os.environ.get("WALTER_CHROMIUM")
+    if env:
+        if shutil.which(env) is None:
+            raise UserError(f"WALTER_CHROMIUM={env!r}: not an executable")
+        return shutil.which(env)
+    for name in BROWSERS:
+        path = shutil.which(name)
+        if path is not None:
+            return path
+    raise UserError(f"no Chromium browser found (looked for {', '.join(BROWSERS)} on PATH); "
+                    "install one with: apt-get install chromium")
+
+
+def free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         return s.getsockname()[1]
 
 
-def _wait_http(url: str, timeout_s: float) -> bytes:
-    deadline = time.monotonic() + timeout_s
-    while True:
-        try:
-            return urllib.request.urlopen(url, timeout=2).read()
-        except OSError:
-            if time.monotonic() > deadline:
-                raise
-            time.sleep(0.3)
-
-
-async def _capture(ws_url: str, url: str, width: int, height: int, wait_s: float,
-                   min_wait_s: float = 60.0) -> bytes:
-    import websockets
-
-    async with websockets.connect(ws_url, max_size=64 * 2**20) as ws:
-        ids = iter(range(1, 1_000_000))
-
-        async def call(method: str, **params):
-            msg_id = next(ids)
-            await ws.send(json.dumps({"id": msg_id, "method": method, "params": params}))
-            while True:
-                reply = json.loads(await ws.recv())
-                if reply.get("id") == msg_id:
-                    if "error" in reply:
-                        raise RuntimeError(f"{method}: {reply['error']}")
-                    return reply.get("result", {})
-
-        await call("Emulation.setDeviceMetricsOverride", width=width, height=height,
-                   deviceScaleFactor=1, mobile=False)
-        await call("Page.navigate", url=url)
-        # The software-rendered viewer ingests and decodes slowly: poll until three frames
-        # 10 s apart (below the top bar, whose latency counter always ticks) agree.
-        start, previous, stable = time.monotonic(), None, 0
-        while True:
-            await asyncio.sleep(10.0)
-            png = base64.b64decode((await call("Page.captureScreenshot", format="png"))["data"])
-            frame = _frame_below_top_bar(png)
-            same = previous is not None and np.abs(frame - previous).mean() < 0.2
-            stable = stable + 1 if same else 0
-            elapsed = time.monotonic() - start
-            if (stable >= 2 and elapsed >= min_wait_s) or elapsed >= wait_s:
-                return png
-            previous = frame
-
-
-def _frame_below_top_bar(png: bytes) -> np.ndarray:
+def _frame(png: bytes) -> np.ndarray:
+    """Grey-level page below the top bar, float32 (H - 40, W)."""
     import cv2
 
     img = cv2.imdecode(np.frombuffer(png, np.uint8), cv2.IMREAD_GRAYSCALE)
-    return img[40:].astype(np.float32)
+    return img[TOP_BAR_PX:].astype(np.float32)
 
 
-def screenshot(rrd: Path, out: Path, *, width: int = 1600, height: int = 900,
-               wait_s: float = 300.0, extra_files: list[Path] = ()) -> None:
-    """Serve ``rrd`` (and e.g. a ``.rbl`` layout) in the web viewer; save a PNG to ``out``."""
-    chromium = shutil.which("chromium") or shutil.which("chromium-browser")
-    if chromium is None:
-        raise UserError("chromium not found: apt-get install chromium")
-    port, web_port, cdp_port = _free_port(), _free_port(), _free_port()
-    server = start_viewer(viewer_command([rrd, *extra_files], web=True, port=port,
-                                         web_port=web_port),
-                          stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    browser = None
+def page_contrast(png: bytes) -> float:
+    """Standard deviation of the grey levels below the top bar: ~6 for the viewer's
+    loading screen, ~30 once views are drawn (0 for a blank page)."""
+    return float(_frame(png).std())
+
+
+def capture(url: str, *, width: int = 1600, height: int = 900, wait_s: float = 300.0,
+            min_wait_s: float = 20.0, poll_s: float = 3.0, stable: int = 3) -> bytes:
+    """PNG bytes of the page at ``url`` once it has settled (see the module docstring)."""
+    browser_path = find_browser()
+    from playwright.sync_api import Error as PlaywrightError
+    from playwright.sync_api import sync_playwright
+
     try:
-        _wait_http(f"http://127.0.0.1:{web_port}/", 60)
-        with tempfile.TemporaryDirectory(prefix="walter-chromium-") as profile:
-            browser = start_viewer(
-                [chromium, "--headless=new", "--no-sandbox", f"--user-data-dir={profile}",
-                 f"--remote-debugging-port={cdp_port}", f"--window-size={width},{height}",
-                 "--enable-unsafe-swiftshader", "--use-angle=swiftshader",
-                 "--ignore-gpu-blocklist", "about:blank"],
-                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-            targets = json.loads(_wait_http(f"http://127.0.0.1:{cdp_port}/json/list", 60))
-            page = next(t for t in targets if t.get("type") == "page")
-            png = asyncio.run(_capture(page["webSocketDebuggerUrl"], web_url(port, web_port),
-                                       width, height, wait_s))
+        with sync_playwright() as pw:
+            browser = pw.chromium.launch(executable_path=browser_path, headless=True,
+                                         args=list(CHROMIUM_ARGS))
+            try:
+                page = browser.new_page(viewport={"width": width, "height": height})
+                page.goto(url, timeout=60_000)
+                start, previous, agree = time.monotonic(), None, 0
+                while True:
+                    time.sleep(poll_s)
+                    png = page.screenshot(type="png")
+                    frame = _frame(png)
+                    same = previous is not None and np.abs(frame - previous).mean() < 0.2
+                    agree = agree + 1 if same else 0
+                    elapsed = time.monotonic() - start
+                    if (agree >= stable - 1 and elapsed >= min_wait_s) or elapsed >= wait_s:
+                        return png
+                    previous = frame
+            finally:
+                browser.close()
+    except PlaywrightError as exc:
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise UserError(f"browser {browser_path!r} failed: {first}") from None
+
+
+@contextlib.contextmanager
+def served(files: list[Path], *, bind: str = "127.0.0.1", port: int | None = None,
+           web_port: int | None = None):
+    """Serve ``files`` in the web viewer (free ports unless given); yields its URL."""
+    port, web_port = port or free_port(), web_port or free_port()
+    check_ports_free(bind, {"--port": port, "--web-port": web_port})
+    server = start_viewer(viewer_command(files, web=True, bind=bind, port=port, web_port=web_port),
+                          stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        wait_http(f"http://{bind}:{web_port}/", 60, server)
+        yield web_url(port, web_port, bind)
     finally:
-        if browser is not None:
-            stop_viewer(browser)
         stop_viewer(server)
-    write_bytes(out, png)
 
 
-def _eye_behind_avatar(rrd: Path) -> tuple:
+def eye_behind_avatar(rrd: Path) -> tuple | None:
     """3-D camera behind, left of and above the avatar's last root, looking ahead."""
     from tools.recording.read import read_rrd
 
@@ -135,22 +134,20 @@ def _eye_behind_avatar(rrd: Path) -> tuple:
     return position.tolist(), target.tolist()
 
 
-def take_screenshot(run, out, *, width: int = 1600, height: int = 900, wait_s: float = 300.0,
-                    eye=None) -> Path:
-    """Save what the web viewer shows of ``run`` (a run folder or .rrd) as PNG ``out``.
-
-    ``eye``: ((x, y, z), (tx, ty, tz)) of the 3-D view camera, world frame; None = behind
-    the avatar's last position. Raises ``UserError`` when no chromium is installed.
-    """
-    if shutil.which("chromium") is None and shutil.which("chromium-browser") is None:
-        raise UserError("--screenshot: no chromium on PATH (Debian: apt-get install chromium)")
-    rrd = resolve_recording(run)
+def screenshot(rrd: Path, out: Path, *, width: int = 1600, height: int = 900,
+               wait_s: float = 300.0, min_wait_s: float = 20.0, eye: tuple | None = None,
+               bind: str = "127.0.0.1", port: int | None = None,
+               web_port: int | None = None) -> None:
+    """Serve ``rrd`` with walter's layout (time cursor on the last step, 3-D camera
+    ``eye`` = (position, target) or behind the avatar) and write a PNG to ``out``."""
     from tools.recording.blueprint import default_blueprint
     from tools.recording.read import read_rrd
 
-    eye = _eye_behind_avatar(rrd) if eye is None else eye
+    find_browser()  # no browser: one line before anything is started
+    eye = eye_behind_avatar(rrd) if eye is None else eye
     with tempfile.TemporaryDirectory(prefix="walter-shot-") as tmp:
-        rbl = Path(tmp) / "shot.rbl"  # the default layout, its time cursor on the last step
+        rbl = Path(tmp) / "shot.rbl"
         default_blueprint(follow=True, eye=eye, compact=True).save(read_rrd(rrd).application_id, rbl)
-        screenshot(rrd, Path(out), width=width, height=height, wait_s=wait_s, extra_files=[rbl])
-    return Path(out)
+        with served([rrd, rbl], bind=bind, port=port, web_port=web_port) as url:
+            png = capture(url, width=width, height=height, wait_s=wait_s, min_wait_s=min_wait_s)
+    write_bytes(out, png)
