@@ -9,7 +9,7 @@ import pytest
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 PACKAGES = ("avatar", "credit", "modules", "scenes", "tools")
-HEAVY = ("mujoco", "dm_control", "rerun", "cv2", "matplotlib")
+HEAVY = ("mujoco", "dm_control", "rerun", "cv2", "matplotlib", "playwright")
 
 PURE = ["credit", "modules.constants", "modules.frames", "modules.errors", "modules.sarsa",
         "modules.arbitration", "modules.activation", "modules.discretize", "modules.agent",
@@ -33,7 +33,8 @@ def test_vision_uses_opencv_but_not_mujoco():
     assert _loaded_after("import modules.vision") == ["cv2"]
 
 
-@pytest.mark.parametrize("argv", [["--help"], ["train", "--help"], ["bench", "train", "--help"]])
+@pytest.mark.parametrize("argv", [["--help"], ["train", "--help"], ["bench", "train", "--help"],
+                                  ["replay", "--help"]])
 def test_help_loads_no_simulator_viewer_or_plotting(argv):
     code = ("import contextlib, io; from tools.cli import main\n"
             f"with contextlib.redirect_stdout(io.StringIO()):\n"

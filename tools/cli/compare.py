@@ -34,6 +34,8 @@ def run(args) -> int:
     if args.out:
         out = wio.prepare_out_dir(Path(args.out))
         wio.write_json(out / "compare.json", result)
-        tc.figure(result, out / "compare.png")
+        from tools.figures.compare import figure  # noqa: PLC0415  (matplotlib when writing)
+
+        figure(result, out / "compare.png")
         print(f"wrote {out}/: compare.json compare.png")
     return 0

@@ -123,25 +123,3 @@ def format_table(result: dict) -> str:
         lines.append(f"{label} [{r['learner']}, {r['perception']}, {r['episodes']} ep.]: "
                      + " | ".join(parts))
     return "\n".join(lines)
-
-
-def figure(result: dict, path) -> None:
-    """Bars with 95 % CIs: one panel per behaviour metric, one bar per (run, group)."""
-    from tools.figures.common import plt, save  # noqa: PLC0415
-
-    bars = [(f"{label} {g}", k, g, b) for k, (label, r) in enumerate(result.items())
-            for g, b in r["groups"].items()]
-    fig, axes = plt.subplots(1, len(TASKS), figsize=(4.2 * len(TASKS), 4.8),
-                             layout="constrained")
-    x = np.arange(len(bars))
-    colors = [f"C{k % 10}" for _, k, _, _ in bars]   # one colour per run, initial paler
-    alphas = [0.45 if g == "initial" else 1.0 for _, _, g, _ in bars]
-    for ax, (key, module, title) in zip(axes, TASKS):
-        mean = np.array([b[key]["mean"] for *_, b in bars], dtype=float)   # None -> nan
-        ci = np.array([b[key]["ci95"] for *_, b in bars], dtype=float)
-        for xi, m, c, col, a in zip(x, np.nan_to_num(mean), np.nan_to_num(ci), colors, alphas):
-            ax.bar(xi, m, yerr=c, color=col, alpha=a, capsize=3)
-        ax.set_xticks(x, [n for n, *_ in bars], fontsize=8, rotation=50, ha="right")
-        ax.set_title(f"{title}\n({module} active)", fontsize=9)
-        ax.grid(axis="y", alpha=0.3)
-    save(fig, path)

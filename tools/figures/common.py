@@ -21,6 +21,17 @@ def save(fig, path) -> None:
     wio.write_bytes(path, buf.getvalue())
 
 
+def clipped_yerr(mean, ci, lo: float | None = None, hi: float | None = None) -> np.ndarray:
+    """Whisker lengths (2, n) for ``errorbar``/``bar(yerr=)``: mean ± ci cut to the
+    quantity's range [lo, hi] (a count cannot go below 0, a fraction above 1); NaN
+    (no interval) → 0."""
+    mean = np.asarray(mean, float)
+    ci = np.nan_to_num(np.asarray(ci, float))
+    low = mean - ci if lo is None else np.maximum(mean - ci, lo)
+    high = mean + ci if hi is None else np.minimum(mean + ci, hi)
+    return np.maximum(np.nan_to_num(np.stack([mean - low, high - mean])), 0.0)
+
+
 def _band(ax, x, runs: np.ndarray, label: str, color) -> None:
     """Mean curve over runs (n_seeds, n) with a 95% t-interval band."""
     mean = runs.mean(axis=0)

@@ -6,51 +6,60 @@ import numpy as np
 
 from modules.vision import annotate
 from tools.experiments import io as wio
-from tools.figures.common import plt, save
+from tools.figures.common import clipped_yerr, plt, save
 
 COLOURS = {"uncertainty": "#1f77b4", "round-robin": "#ff7f0e", "random": "#7f7f7f"}
-PANELS = (("reward_per_step", "reward per step"), ("litter_per_episode", "litter / episode"),
-          ("obstacle_hits_per_episode", "obstacles hit / episode"),
-          ("on_walkway_fraction", "fraction of steps on walkway"))
+PANELS = (("reward_per_step", "reward per step", None),
+          ("litter_per_episode", "litter / episode", (0.0, None)),
+          ("obstacle_hits_per_episode", "obstacles hit / episode", (0.0, None)),
+          ("on_walkway_fraction", "fraction of steps on walkway", (0.0, 1.0)))
+"""(metric, title, range of the quantity or None). Bounded ones are bars from 0 with the
+CIs cut to the range; reward per step (no natural 0 in view) is dots with whiskers on a
+zoomed axis, where a bar's length would mislead."""
 
 
 def fig3b(summary: dict, path) -> None:
-    """Grouped bars (noise levels x schedulers) with 95% CIs, one panel per metric."""
+    """Noise levels x schedulers with 95% CIs, one panel per metric (see PANELS)."""
     res = summary["results"]
     noises = list(res)
     scheds = list(res[noises[0]])
-    fig, axes = plt.subplots(1, len(PANELS), figsize=(4.2 * len(PANELS), 3.6))
+    fig, axes = plt.subplots(1, len(PANELS), figsize=(3.6 * len(PANELS), 3.6),
+                             layout="constrained")
     width = 0.8 / len(scheds)
     x = np.arange(len(noises))
-    for ax, (key, title) in zip(axes, PANELS):
+    for ax, (key, title, bounds) in zip(axes, PANELS):
         for j, s in enumerate(scheds):
-            mean = [res[n][s][key]["mean"] for n in noises]
-            ci = [np.nan_to_num(res[n][s][key]["ci95"]) for n in noises]
-            ax.bar(x + (j - (len(scheds) - 1) / 2) * width, mean, width, yerr=ci, capsize=3,
-                   label=s, color=COLOURS.get(s))
+            mean = np.array([res[n][s][key]["mean"] for n in noises], float)
+            ci = np.array([np.nan if res[n][s][key]["ci95"] is None else res[n][s][key]["ci95"]
+                           for n in noises], float)
+            xs = x + (j - (len(scheds) - 1) / 2) * width
+            if bounds is None:
+                ax.errorbar(xs, mean, yerr=clipped_yerr(mean, ci), fmt="o", ms=6, capsize=3,
+                            label=s, color=COLOURS.get(s))
+            else:
+                ax.bar(xs, mean, width, yerr=clipped_yerr(mean, ci, *bounds), capsize=3,
+                       label=s, color=COLOURS.get(s))
         ax.set_xticks(x, noises)
         ax.set_xlabel("perception noise level")
-        ax.set_title(title)
-        if key == "reward_per_step":
-            lo = min(res[n][s][key]["mean"] - np.nan_to_num(res[n][s][key]["ci95"])
-                     for n in noises for s in scheds)
-            hi = max(res[n][s][key]["mean"] + np.nan_to_num(res[n][s][key]["ci95"])
-                     for n in noises for s in scheds)
-            pad = 0.15 * (hi - lo + 1e-6)
-            ax.set_ylim(lo - pad, hi + pad)
+        ax.set_title(title, fontsize=10)
+        ax.grid(axis="y", alpha=0.3)
+        if bounds is not None:
+            ax.set_ylim(bottom=bounds[0])   # bars start at 0
     axes[0].legend(fontsize=8)
     cfg = summary["config"]
     fig.suptitle(f"Gaze scheduling (Fig. 3B): {cfg['perception']} perception, "
-                 f"{len(cfg['seeds'])} seeds x {cfg['episodes']} episodes; bars = mean, "
-                 "whiskers = 95% CI", fontsize=10)
+                 f"{len(cfg['seeds'])} seeds x {cfg['episodes']} episodes; mean and 95% CI "
+                 "over episodes (cut to the quantity's range)", fontsize=10)
     save(fig, path)
 
 
 def _tile(t: int, ps, scale: int = 2) -> np.ndarray:
-    """One annotated view: the routine's detections, gaze cross, step and fixated module."""
+    """One annotated view: step and fixated module, the routine's estimate (both on dark
+    strips above the image), its detections and the gaze cross (on the image)."""
     img = annotate(ps.image, {ps.fixated: ps.measurement}, scale=scale)
     h, w = img.shape[:2]
-    cv2.drawMarker(img, (w // 2, h // 2), (255, 255, 0), cv2.MARKER_CROSS, 14, 1)
+    top = h - ps.image.shape[0] * scale   # annotate's text strip
+    cv2.drawMarker(img, (w // 2, top + (h - top) // 2), (255, 255, 0), cv2.MARKER_CROSS, 14, 1)
     bar = np.full((22, w, 3), 30, np.uint8)
     loss = ps.losses.get(ps.fixated)
     text = f"t={t}  look: {ps.fixated}" + (f"  loss {loss:.2f}" if loss is not None else "")

@@ -195,14 +195,14 @@ def _by_task_set(ax, x, y, sets, window: int, *, per_set_average: bool) -> None:
         if not on.any():
             continue
         col = TASK_SET_COLORS[name]
-        ax.plot(x[on], y[on], ".", color=col, ms=4, alpha=0.7,
-                label=name if not per_set_average or window == 1 else None)
+        ax.plot(x[on], y[on], ".", color=col, ms=5, alpha=0.7, clip_on=False,
+                label=name if per_set_average and window == 1 else None)
         if per_set_average and window > 1:
             ax.plot(x[on], moving_average(y[on], window), color=col, lw=1.6,
                     label=f"{name} ({window}-ep. mean)")
     if not per_set_average and window > 1:
-        ax.plot(x, moving_average(y, window), color="C0", lw=1.8,
-                label=f"all ({window}-episode mean)")
+        ax.plot(x, moving_average(y, window), color="darkgoldenrod", lw=1.8,
+                label=f"{window}-episode mean (all task sets)")
 
 
 def learning(rows: list[dict], configured: dict[str, float], path) -> None:
@@ -231,8 +231,6 @@ def learning(rows: list[dict], configured: dict[str, float], path) -> None:
                     transform=ax.transAxes, color="0.4")
         ax.set_title(title, fontsize=9)
         ax.set_ylim(bottom=0)
-        if key.endswith("fraction"):
-            ax.set_ylim(0, 1.02)
     ep = np.array([r["episode"] for r in rows])
     for k, m in enumerate(MODULES):
         err = np.array([r["normalised_rms_error"][m] for r in rows], float)
@@ -255,8 +253,8 @@ def learning(rows: list[dict], configured: dict[str, float], path) -> None:
     axes[1, 2].legend(fontsize=8)
     sets = [task_set(r) for r in rows]
     counts = ", ".join(f"{n} {sets.count(n)}" for n in TASK_SETS if n in sets)
-    fig.suptitle(f"Learning over {len(rows)} episodes; episodes per active task set: {counts}",
-                 fontsize=10)
+    fig.suptitle(f"Learning over {len(rows)} episodes; points coloured by the active task set "
+                 f"as in the first panel (episodes: {counts})", fontsize=10)
     save(fig, path)
 
 
