@@ -74,8 +74,12 @@ def capture(url: str, *, width: int = 1600, height: int = 900, wait_s: float = 3
             min_wait_s: float = 20.0, poll_s: float = 3.0, stable: int = 3) -> bytes:
     """PNG bytes of the page at ``url`` once it has settled (see the module docstring)."""
     browser_path = find_browser()
-    from playwright.sync_api import Error as PlaywrightError
-    from playwright.sync_api import sync_playwright
+    try:
+        from playwright.sync_api import Error as PlaywrightError
+        from playwright.sync_api import sync_playwright
+    except ImportError:
+        raise UserError("playwright is not installed (a dependency of walter): "
+                        "pip install 'playwright>=1.50,<2'") from None
 
     try:
         with sync_playwright() as pw:
