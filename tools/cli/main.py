@@ -26,6 +26,7 @@ COMMANDS: dict[str, str] = {
     "train": "tools.cli.train",
     "eval-gaze": "tools.cli.eval_gaze",
     "compare": "tools.cli.compare",
+    "irl": "tools.cli.irl",
 }
 
 
