@@ -135,7 +135,8 @@ def synth_episodes(cfg: SynthConfig, models: dict, *, batch: int = 50, progress=
         rngs = [[np.random.default_rng(s) for s in np.random.SeedSequence([cfg.seed, e]).spawn(3)]
                 for e in ids]
         layouts = [generate_layout(layout_cfg, r[0]) for r in rngs]
-        active = np.array([[m in protocol.draw(r[1]) for m in MODULES] for r in rngs])
+        drawn = [protocol.draw(r[1]) for r in rngs]
+        active = np.array([[m in on for m in MODULES] for on in drawn])
         draws = [(r[2].random(cfg.episode_steps),
                   r[2].normal(0.0, math.sqrt(kin.Motion().heading_noise_var_deg2), cfg.episode_steps))
                  for r in rngs]
@@ -274,14 +275,14 @@ class StudyConfig:
     """random draws of the true weights and discounts"""
     episodes: tuple[int, ...] = (25, 50, 100, 200)
     """fit on the first this-many episodes of each draw's walker"""
-    weight_min: float = 0.5
-    """true weights are drawn log-uniformly from [weight_min, weight_max]"""
-    weight_max: float = 5.0
-    """see weight_min"""
-    discount_min: float = 0.5
-    """true discounts are drawn uniformly from [discount_min, discount_max]"""
-    discount_max: float = 0.95
-    """see discount_min"""
+    true_weight_min: float = 0.5
+    """true weights are drawn log-uniformly from [true_weight_min, true_weight_max]"""
+    true_weight_max: float = 5.0
+    """see true_weight_min"""
+    true_discount_min: float = 0.5
+    """true discounts are drawn uniformly from [true_discount_min, true_discount_max]"""
+    true_discount_max: float = 0.95
+    """see true_discount_min"""
     tau: float = 0.5
     """softmax temperature of every walker"""
     seed: int = 1
@@ -293,11 +294,11 @@ class StudyConfig:
         if self.draws < 1 or not self.episodes or min(self.episodes) < 1:
             raise UserError(f"draws={self.draws!r}, episodes={self.episodes!r}: need >= 1 draw "
                             "and episode counts >= 1")
-        if not 0 < self.weight_min <= self.weight_max:
-            raise UserError(f"weight_min={self.weight_min!r}, weight_max={self.weight_max!r}: "
+        if not 0 < self.true_weight_min <= self.true_weight_max:
+            raise UserError(f"true_weight_min={self.true_weight_min!r}, true_weight_max={self.true_weight_max!r}: "
                             "need 0 < min <= max")
-        if not 0 <= self.discount_min <= self.discount_max < 1:
-            raise UserError(f"discount_min={self.discount_min!r}, discount_max={self.discount_max!r}: "
+        if not 0 <= self.true_discount_min <= self.true_discount_max < 1:
+            raise UserError(f"true_discount_min={self.true_discount_min!r}, true_discount_max={self.true_discount_max!r}: "
                             "need 0 <= min <= max < 1")
         if not self.tau > 0:
             raise UserError(f"tau={self.tau!r}: must be > 0")
@@ -305,8 +306,8 @@ class StudyConfig:
     def truth(self, draw: int) -> tuple[dict[str, float], dict[str, float]]:
         """(weights, discounts) of draw ``draw``."""
         rng = np.random.default_rng(np.random.SeedSequence([self.seed, draw]))
-        lw = rng.uniform(math.log(self.weight_min), math.log(self.weight_max), len(MODULES))
-        g = rng.uniform(self.discount_min, self.discount_max, len(MODULES))
+        lw = rng.uniform(math.log(self.true_weight_min), math.log(self.true_weight_max), len(MODULES))
+        g = rng.uniform(self.true_discount_min, self.true_discount_max, len(MODULES))
         return ({m: round(float(math.exp(v)), 4) for m, v in zip(MODULES, lw)},
                 {m: round(float(v), 4) for m, v in zip(MODULES, g)})
 

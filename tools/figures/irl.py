@@ -81,6 +81,7 @@ def recovery_figure(study: dict, path) -> None:
         ax.set_xscale("log")
         ax.set_yscale("log")
         ax.set_xticks(ns, [str(n) for n in ns])
+        ax.set_xticks([], minor=True)
         ax.set_xlabel("episodes fitted (325 steps each)")
         ax.set_title(label, fontsize=10)
         ax.grid(alpha=0.3, which="both")
@@ -88,7 +89,7 @@ def recovery_figure(study: dict, path) -> None:
         axes[0].plot([], [], "-o", color=c, alpha=0.6, ms=3, label=m)
     axes[0].legend(fontsize=8)
     cfg = study["config"]
-    fig.suptitle(f"recovery of {len(study['draws'])} random draws (weights log-U[{cfg['weight_min']:g}, "
-                 f"{cfg['weight_max']:g}], discounts U[{cfg['discount_min']:g}, {cfg['discount_max']:g}], "
+    fig.suptitle(f"recovery of {len(study['draws'])} random draws (weights log-U[{cfg['true_weight_min']:g}, "
+                 f"{cfg['true_weight_max']:g}], discounts U[{cfg['true_discount_min']:g}, {cfg['true_discount_max']:g}], "
                  f"τ = {cfg['tau']:g})", fontsize=10)
     save(fig, path)
