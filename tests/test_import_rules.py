@@ -13,7 +13,10 @@ HEAVY = ("mujoco", "dm_control", "rerun", "cv2", "matplotlib", "playwright")
 
 PURE = ["credit", "modules.constants", "modules.frames", "modules.errors", "modules.sarsa",
         "modules.arbitration", "modules.activation", "modules.discretize", "modules.agent",
-        "modules.perception", "scenes.layout", "scenes.gridworld", "tools.experiments.gridworld"]
+        "modules.perception", "scenes.layout", "scenes.gridworld", "tools.experiments.gridworld",
+        "modules.irl", "modules.irl.kinematics", "modules.irl.model", "modules.irl.dp",
+        "modules.irl.likelihood", "modules.irl.fit", "tools.experiments.irl",
+        "tools.experiments.trajectories"]
 
 
 def _loaded_after(code: str) -> list[str]:
@@ -34,7 +37,8 @@ def test_vision_uses_opencv_but_not_mujoco():
 
 
 @pytest.mark.parametrize("argv", [["--help"], ["train", "--help"], ["bench", "train", "--help"],
-                                  ["replay", "--help"]])
+                                  ["replay", "--help"], ["irl", "--help"],
+                                  ["irl", "synth", "--help"]])
 def test_help_loads_no_simulator_viewer_or_plotting(argv):
     code = ("import contextlib, io; from tools.cli import main\n"
             f"with contextlib.redirect_stdout(io.StringIO()):\n"

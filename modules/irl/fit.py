@@ -34,7 +34,7 @@ class FitConfig:
     discount_starts: tuple[float, ...] = (0.5, 0.9)
     """the optimiser starts with every module at each of these discounts; the best fit wins"""
     bootstrap: int = 50
-    """bootstrap resamples of the episodes for the 95 % intervals (0 = none)"""
+    """bootstrap resamples of the episodes for the 95-percent intervals (0 = none)"""
     seed: int = 0
     """seed of the bootstrap resampling"""
     max_iter: int = 500

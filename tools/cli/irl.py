@@ -72,7 +72,7 @@ def _fit_parser() -> OneLineParser:
     p = OneLineParser(prog="walter irl", description=(
         "Maximum-likelihood fit of each active module's reward weight and discount and the "
         "softmax temperature, under softmax arbitration over the summed Q of the active "
-        "modules (Eq. 9), with bootstrap 95 %% intervals over episodes. Writes irl.json "
+        "modules (Eq. 9), with bootstrap 95 % intervals over episodes. Writes irl.json "
         "and irl.png. The trajectory schema is in README 'Inverse RL: walter irl'."))
     p.add_argument("source", metavar="TRAJ.parquet|RUN_DIR",
                    help="a trajectory file, or a folder holding trajectories.parquet")
