@@ -52,7 +52,7 @@ def run(args) -> int:
         summary = train(cfg, out)
     print(format_table(summary))
     print(f"wrote {out}/: config.json summary.json checkpoint.npz run.rrd fig8.png fig9.png "
-          "learning.png")
+          "learning.png" + (" trajectories.parquet" if summary["config"].get("trajectories") else ""))
     return 0
 
 

@@ -29,7 +29,7 @@ INIT_STREAM = 2**31 - 1
 """Second SeedSequence word of the initial-table stream (never an episode index)."""
 CHECKPOINT = "checkpoint.npz"
 # config fields that may differ on --resume (everything else must match the run)
-RESUMABLE_CHANGES = ("episodes",)
+RESUMABLE_CHANGES = ("episodes", "trajectories")
 
 
 def parse_rewards(text: str) -> dict[str, float]:

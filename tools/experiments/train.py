@@ -67,6 +67,10 @@ class TrainConfig(AgentConfig):
     (episode metrics are logged for all; 0 = no step data)"""
     image_every: int = 5
     """in recorded episodes, keep every this-many-th egocentric image"""
+    trajectories: bool = False
+    """also write trajectories.parquet: per decision step the episode, the active modules,
+    their states, the action and the individual rewards — the input of walter irl (schema:
+    README "Inverse RL"); written atomically at the end (whole episodes only)"""
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -226,15 +230,22 @@ def run_training_episode(runner: EpisodeRunner, cfg: TrainConfig, agent: Modular
 
 def _loop(run: _Run, *, resume: bool, show_progress: bool, on_step) -> dict:
     from tools.figures import walkway as figs  # noqa: PLC0415
+    from tools.experiments.trajectories import train_writer  # noqa: PLC0415
     from tools.recording.train import open_sink  # noqa: PLC0415
 
     cfg, agent, start = run.cfg, run.agent, time.perf_counter()
     bar = tqdm(total=cfg.episodes, initial=run.next_episode, desc="train", unit="ep",
                disable=not show_progress, file=sys.stderr, dynamic_ncols=True)
     sink = open_sink(run.out, run.config, resume=resume)
+    writer = train_writer(run.out, cfg, run.config, resume=resume) if cfg.trajectories else None
+
+    def step_hook(record) -> None:
+        if writer is not None:
+            writer.add(record)
+        if on_step is not None:
+            on_step(record.episode, record.t)
     runner = EpisodeRunner(cfg.scene, cfg.task_config, sink=sink,
-                           on_step=None if on_step is None else
-                           (lambda record: on_step(record.episode, record.t)))
+                           on_step=None if writer is None and on_step is None else step_hook)
     policy = RandomHeadings(agent) if cfg.policy == "random" else agent
     complete = False
     try:
@@ -263,5 +274,7 @@ def _loop(run: _Run, *, resume: bool, show_progress: bool, on_step) -> dict:
         wio.write_json(run.out / "summary.json", summary)
         if sink is not None:
             sink.close()
+        if writer is not None:
+            writer.close(run.next_episode)
     figs.write_all(run.out, agent, summary)
     return summary

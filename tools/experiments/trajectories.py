@@ -165,3 +165,72 @@ def _check_range(values, name, lo, hi, where, mask) -> None:
         row = int(np.flatnonzero(bad)[0])
         raise UserError(f"{where}: column {name!r} = {int(values[row])} at row {row} "
                         f"({int(bad.sum())} value(s) out of range): must be in {lo}..{hi}")
+
+
+class TrajectoryWriter:
+    """Collects the steps of a ``walter train`` run (``StepRecord``s) and writes
+    ``out/trajectories.parquet`` atomically on :meth:`close`.
+
+    Only whole episodes are written: ``close(next_episode)`` keeps the episodes before it
+    (an interrupted episode is replayed on resume). With ``resume`` the rows of the
+    episodes already in the file are kept.
+    """
+
+    def __init__(self, out, meta: dict, *, resume: bool = False) -> None:
+        self.path = Path(out) / TRAJECTORY_FILE
+        self.meta = meta
+        self.rows: dict[str, list] = {k: [] for k in self._keys()}
+        if resume and self.path.exists():
+            import pyarrow.parquet as pq  # noqa: PLC0415
+
+            old = pq.read_table(self.path).to_pydict()
+            for k in self.rows:
+                self.rows[k] = list(old.get(k, [None] * len(old["episode"])))
+
+    @staticmethod
+    def _keys() -> list[str]:
+        return (["episode", "step", "action", "heading_change_deg"]
+                + [f"{p}_{m}" for p in ("active", "state", "reward") for m in MODULES])
+
+    def add(self, record) -> None:
+        """Append one ``tools.experiments.episode.StepRecord`` (its states are the active
+        modules' states the action was chosen in)."""
+        row = {"episode": record.episode, "step": record.t, "action": record.action,
+               "heading_change_deg": record.heading_change_deg}
+        for m in MODULES:
+            row[f"active_{m}"] = m in record.states
+            row[f"state_{m}"] = record.states.get(m)
+            row[f"reward_{m}"] = record.individual.get(m)
+        for k, v in row.items():
+            self.rows[k].append(v)
+
+    def close(self, next_episode: int) -> None:
+        """Write the steps of episodes < ``next_episode`` (atomically)."""
+        import pyarrow as pa  # noqa: PLC0415
+        import pyarrow.parquet as pq  # noqa: PLC0415
+
+        from tools.experiments.io import atomic_path  # noqa: PLC0415
+
+        keep = [i for i, e in enumerate(self.rows["episode"]) if e < next_episode]
+        types = {"episode": pa.int64(), "step": pa.int64(), "action": pa.int64(),
+                 "heading_change_deg": pa.float64(),
+                 **{f"active_{m}": pa.bool_() for m in MODULES},
+                 **{f"state_{m}": pa.int64() for m in MODULES},
+                 **{f"reward_{m}": pa.float64() for m in MODULES}}
+        table = pa.table({k: pa.array([self.rows[k][i] for i in keep], type=types[k])
+                          for k in self.rows})
+        table = table.replace_schema_metadata(
+            {META_KEY: json.dumps({"schema": SCHEMA_VERSION, **self.meta})})
+        with atomic_path(self.path) as tmp:
+            pq.write_table(table, tmp)
+
+
+def train_writer(out, cfg, config: dict, *, resume: bool = False) -> TrajectoryWriter:
+    """The writer of a ``walter train --trajectories`` run (``cfg`` its ``TrainConfig``,
+    ``config`` its config.json dict): the metadata name the scene, the nearest-object
+    field of the module models and the configured rewards and discount."""
+    meta = {"source": "train", "scene": cfg.scene, "config": config,
+            "model": {"object_field_deg": cfg.object_field_deg},
+            "configured": {"weights": cfg.reward_values,
+                           "discounts": {m: cfg.gamma for m in MODULES}}}
+    return TrajectoryWriter(out, meta, resume=resume)
