@@ -45,3 +45,23 @@ def test_interrupted_then_resumed_writes_the_same_file(full_run, tmp_path):
     train(None, tmp_path, resume=True, show_progress=False)
     assert pq.read_table(tmp_path / "trajectories.parquet").equals(
         pq.read_table(full_run[0] / "trajectories.parquet"))
+
+
+def test_walter_irl_reads_the_run_folder_and_compares_with_the_configured_rewards(full_run, tmp_path):
+    import json
+
+    from tools.cli.main import main
+
+    out = tmp_path / "fit"
+    assert main(["irl", str(full_run[0]), "--out", str(out), "--bootstrap", "2", "--surface-points",
+                 "0", "--model-layouts", "2", "--model-poses-per-layout", "200"]) == 0
+    result = json.loads((out / "irl.json").read_text())
+    assert result["n_steps"] == 40 and "truth" not in result
+    fitted = result["modules"]
+    assert set(result["errors_vs_configured"]) == set(fitted)
+    conf = result["configured"]["estimates"]
+    raw = {"litter": 4.0, "obstacle": 1.0, "walkway": 0.8}
+    assert sum(conf[m]["weight"] for m in fitted) == pytest.approx(len(fitted))
+    for pair, r in result["ratios"].items():
+        a, b = pair.split("/")
+        assert r["configured"] == pytest.approx(raw[a] / raw[b])

@@ -82,6 +82,8 @@ def _fit_parser() -> OneLineParser:
                    "file's, else 'default')")
     p.add_argument("--object-field-deg", type=float, default=None, help="nearest-object field "
                    "of the module models (default: the file's, else 180)")
+    p.add_argument("--episodes-from", type=int, default=0, metavar="E", help="fit only the "
+                   "episodes with id >= E, e.g. the end of a learning run (default: 0 = all)")
     p.add_argument("--surface-points", type=int, default=15, help="grid points per axis of the "
                    "likelihood surfaces in irl.png (0 = no surfaces; default: 15)")
     _model_args(p)
@@ -141,12 +143,14 @@ def run_fit(args) -> int:
     from modules.irl.fit import FitConfig  # noqa: PLC0415
     from tools.experiments import io as wio  # noqa: PLC0415
     from tools.experiments import irl  # noqa: PLC0415
-    from tools.experiments.trajectories import read_trajectories  # noqa: PLC0415
+    from tools.experiments.trajectories import read_trajectories, select_episodes  # noqa: PLC0415
 
     cfg = dataclass_from_args(FitConfig, args)
     if args.surface_points < 0 or args.surface_points == 1:
         raise UserError(f"--surface-points {args.surface_points}: must be 0 or >= 2")
     traj = read_trajectories(args.source)
+    if args.episodes_from:
+        traj = select_episodes(traj, args.episodes_from)
     out = wio.prepare_out_dir(args.out)
     meta = traj.meta
     scene = args.scene or meta.get("scene", "default")
@@ -223,18 +227,23 @@ def _ci(ci) -> str:
 
 
 def format_fit(result: dict) -> str:
-    truth = result.get("truth", {}).get("estimates", {})
+    key = "truth" if result.get("truth") else "configured"
+    truth = (result.get(key) or {}).get("estimates", {})
+    word = "true" if key == "truth" else "configured"
     rows = [f"{result['n_episodes']} episodes, {result['n_steps']} steps; log L = "
             f"{result['log_likelihood']:.1f} (uniform choice {result['log_likelihood_uniform']:.1f}); "
             f"temperature {result['temperature']:.4g} {_ci(result['temperature_ci95'])}",
             f"{'module':>9}  {'weight':>7} {'95% CI':>17}  {'discount':>8} {'95% CI':>17}"
-            + ("  true weight  true discount" if truth else "")]
+            + (f"  {word} weight  {word} discount" if truth else "")]
     for m, e in result["estimates"].items():
         row = (f"{m:>9}  {e['weight']:7.3f} {_ci(e['weight_ci95']):>17}  {e['discount']:8.3f} "
                f"{_ci(e['discount_ci95']):>17}")
         if m in truth:
             row += f"  {truth[m]['weight']:11.3f}  {truth[m]['discount']:13.3f}"
         rows.append(row)
+    for pair, r in result["ratios"].items():
+        ref = f" ({word} {r[key]:.3g})" if r.get(key) is not None else ""
+        rows.append(f"weight ratio {pair}: {r['estimate']:.3g} {_ci(r['ci95'])}{ref}")
     rows.append("weights are normalised to sum to the number of modules fitted")
     return "\n".join(rows)
 

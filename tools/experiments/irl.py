@@ -212,10 +212,19 @@ def fit_trajectories(traj: Trajectories, models: dict, cfg: FitConfig = FitConfi
             "weight_ci95": _ci(boot_w[:, i]), "discount_ci95": _ci(boot_g[:, i]),
             "weight_over_tau": float(est.theta[i]),
             "weight_over_tau_ci95": _ci(boot_t[:, i])}
-    truth = traj.meta.get("truth")
-    if truth:
-        out["truth"] = truth_block(truth, traj.modules)
-        out["errors"] = recovery_errors(out["estimates"], out["truth"])
+    out["ratios"] = {f"{a}/{b}": {"estimate": float(est.theta[i] / est.theta[j]),
+                                  "ci95": _ci(boot_t[:, i] / boot_t[:, j])}
+                     for i, a in enumerate(traj.modules) for j, b in enumerate(traj.modules) if i < j}
+    # "truth": a synthetic walker's values; "configured": a train run's rewards and gamma
+    # (its learned policy is not the optimal one for them)
+    for key, errors in (("truth", "errors"), ("configured", "errors_vs_configured")):
+        if traj.meta.get(key):
+            out[key] = truth_block(traj.meta[key], traj.modules)
+            out[errors] = recovery_errors(out["estimates"], out[key])
+            w = traj.meta[key]["weights"]
+            for pair, r in out["ratios"].items():
+                a, b = pair.split("/")
+                r[key] = w[a] / w[b] if w[b] else None
     return out
 
 
@@ -226,10 +235,11 @@ def _ci(x) -> list[float] | None:
 
 
 def truth_block(truth: dict, modules) -> dict:
-    """True values on the estimates' scale: weights of ``modules`` normalised to sum to M."""
-    theta = np.array([truth["weights"][m] / truth["tau"] for m in modules])
-    w, tau = normalise(theta)
-    return {"temperature": tau, "tau": truth["tau"],
+    """Reference values on the estimates' scale: weights of ``modules`` normalised to sum
+    to M; the temperature on that scale when ``truth`` has ``tau``."""
+    tau = truth.get("tau")
+    w, scale = normalise(np.array([truth["weights"][m] for m in modules], float))
+    return {"temperature": scale * tau if tau else None, "tau": tau,
             "estimates": {m: {"weight": float(w[i]), "discount": truth["discounts"][m],
                               "weight_raw": truth["weights"][m]} for i, m in enumerate(modules)}}
 

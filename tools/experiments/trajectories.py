@@ -148,6 +148,18 @@ def read_trajectories(source) -> Trajectories:
     return Trajectories(modules=tuple(used), steps=steps, meta=meta, path=path)
 
 
+def select_episodes(traj: Trajectories, first: int) -> Trajectories:
+    """The steps of the episodes with id >= ``first`` (``UserError`` when none is left)."""
+    keep = traj.steps.episodes >= first
+    if not keep.any():
+        raise UserError(f"--episodes-from {first}: {str(traj.path)!r} has no episode with id >= "
+                        f"{first} (largest {int(traj.steps.episodes.max())})")
+    steps = traj.steps.take(keep)
+    used = [i for i in range(len(traj.modules)) if (steps.states[:, i] >= 0).any()]
+    steps = Steps(states=steps.states[:, used], actions=steps.actions, episodes=steps.episodes)
+    return dataclasses.replace(traj, modules=tuple(traj.modules[i] for i in used), steps=steps)
+
+
 def _int_column(table, name: str, where: str) -> np.ndarray:
     import pyarrow as pa  # noqa: PLC0415
 

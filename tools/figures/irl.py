@@ -12,7 +12,10 @@ def irl_figure(result: dict, path) -> None:
     """Top: log L over (weight, discount) of each module, the others at the estimate
     (estimate ×, truth ★ when known). Bottom: estimates with 95 % intervals vs the truth."""
     modules = result["modules"]
-    truth = result.get("truth", {}).get("estimates", {})
+    ref_key = "truth" if result.get("truth") else "configured"
+    ref = result.get(ref_key) or {}
+    truth = ref.get("estimates", {})
+    ref_label = "truth" if ref_key == "truth" else "configured (train run)"
     surf = result.get("surfaces") or {}
     top = bool(surf)
     fig, axes = plt.subplots(1 + top, max(len(modules), 2), figsize=(5.2 * max(len(modules), 2), 4 + 4.2 * top),
@@ -29,9 +32,9 @@ def irl_figure(result: dict, path) -> None:
             e = result["estimates"][m]
             ax.plot(e["weight_over_tau"] * result["temperature"], e["discount"], "x", color="r", ms=9,
                     mew=2, label="estimate")
-            if m in truth:
-                ax.plot(truth[m]["weight"] * result["temperature"] / result["truth"]["temperature"],
-                        truth[m]["discount"], "*", color="orange", ms=12, label="truth")
+            if m in truth and ref.get("temperature"):
+                ax.plot(truth[m]["weight"] * result["temperature"] / ref["temperature"],
+                        truth[m]["discount"], "*", color="orange", ms=12, label=ref_label)
             ax.set_xlabel(f"{m} weight (others fixed; estimate's temperature)")
             ax.set_ylabel(f"{m} discount")
             ax.set_title(f"{m}: log-likelihood (white: −3)", fontsize=10)
@@ -50,7 +53,8 @@ def irl_figure(result: dict, path) -> None:
         ax.plot(x - 0.08, est, "o", color="k",
                 label="estimate (95 % bootstrap CI)" if any(cis) else "estimate")
         if truth:
-            ax.plot(x + 0.08, [truth[m][key] for m in modules], "*", color="orange", ms=12, label="truth")
+            ax.plot(x + 0.08, [truth[m][key] for m in modules], "*", color="orange", ms=12,
+                    label=ref_label)
         ax.set_xticks(x, modules)
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
