@@ -115,24 +115,9 @@ def read_trajectories(source) -> Trajectories:
     _check_range(action, "action", 0, N_ACTIONS - 1, where, np.ones(len(action), bool))
     states, used = [], []
     for m in present:
-        state = table.column(f"state_{m}")
-        known = ~np.asarray(state.is_null().to_numpy(zero_copy_only=False), bool)
-        if f"active_{m}" in names:
-            act = table.column(f"active_{m}")
-            if act.null_count or not pa.types.is_boolean(act.type):
-                raise UserError(f"{where}: column 'active_{m}' must be boolean without nulls")
-            act = np.asarray(act.to_numpy(zero_copy_only=False), bool)
-        else:
-            act = known
-        if (act & ~known).any():
-            row = int(np.flatnonzero(act & ~known)[0])
-            raise UserError(f"{where}: column 'state_{m}' is null at row {row} where {m} is active")
-        values = np.asarray(state.fill_null(-1).to_numpy(zero_copy_only=False))
-        if not np.issubdtype(values.dtype, np.integer):
-            raise UserError(f"{where}: column 'state_{m}' must be integers (got {state.type})")
-        _check_range(values, f"state_{m}", 0, N_STATES - 1, where, act)
-        if act.any():
-            states.append(np.where(act, values, -1).astype(np.int64))
+        column = _module_states(table, m, where)
+        if (column >= 0).any():
+            states.append(column)
             used.append(m)
     if not used:
         raise UserError(f"{where}: no module is active at any step")
@@ -158,6 +143,31 @@ def select_episodes(traj: Trajectories, first: int) -> Trajectories:
     used = [i for i in range(len(traj.modules)) if (steps.states[:, i] >= 0).any()]
     steps = Steps(states=steps.states[:, used], actions=steps.actions, episodes=steps.episodes)
     return dataclasses.replace(traj, modules=tuple(traj.modules[i] for i in used), steps=steps)
+
+
+def _module_states(table, m: str, where: str) -> np.ndarray:
+    """(T,) int64 state of module ``m`` where active, -1 elsewhere (validated)."""
+    import pyarrow as pa  # noqa: PLC0415
+
+    state = table.column(f"state_{m}")
+    known = ~np.asarray(state.is_null().to_numpy(zero_copy_only=False), bool)
+    if f"active_{m}" in table.column_names:
+        act = table.column(f"active_{m}")
+        if act.null_count or not pa.types.is_boolean(act.type):
+            raise UserError(f"{where}: column 'active_{m}' must be boolean without nulls")
+        act = np.asarray(act.to_numpy(zero_copy_only=False), bool)
+    else:
+        act = known
+    if (act & ~known).any():
+        row = int(np.flatnonzero(act & ~known)[0])
+        raise UserError(f"{where}: column 'state_{m}' is null at row {row} where {m} is active")
+    if not act.any():
+        return np.full(len(act), -1, np.int64)
+    values = np.asarray(state.fill_null(-1).to_numpy(zero_copy_only=False))
+    if not np.issubdtype(values.dtype, np.integer):
+        raise UserError(f"{where}: column 'state_{m}' must be integers (got {state.type})")
+    _check_range(values, f"state_{m}", 0, N_STATES - 1, where, act)
+    return np.where(act, values, -1).astype(np.int64)
 
 
 def _int_column(table, name: str, where: str) -> np.ndarray:
