@@ -26,11 +26,12 @@ LEARNER_NAMES = ("beta=<float>", "variance", "oracle", "naive")
 """The learner names as a user writes them (for help texts and errors)."""
 
 
-def make_rule(name: str, *, expected_on_steps: float = 62.5) -> CreditRule:
+def make_rule(name: str, *, expected_on_steps: float | tuple[float, ...] = 62.5) -> CreditRule:
     """Build a rule from its learner name: ``beta=0.1`` (Eq. 15), ``variance`` (Eq. 18),
     ``oracle``, ``naive``.
 
-    ``expected_on_steps`` sets the forgetting factor of ``variance`` (footnote 4).
+    ``expected_on_steps`` sets the forgetting factor of ``variance`` (footnote 4): one
+    number, or one per module.
     Raises ``ValueError`` naming the bad name and the allowed ones.
     """
     name = name.strip()

@@ -105,27 +105,35 @@ class RecursiveVariance:
     samples. Vectorised over any leading shape.
     """
 
-    def __init__(self, shape: tuple[int, ...], forgetting: float, p0: float = 1e3) -> None:
-        if not 0 < forgetting < 1:
+    def __init__(self, shape: tuple[int, ...], forgetting, p0: float = 1e3) -> None:
+        lam = np.asarray(forgetting, float)
+        if not np.all((lam > 0) & (lam < 1)):
             raise ValueError(f"forgetting={forgetting!r}: must be in (0, 1)")
-        self.forgetting = forgetting
+        # a scalar, or one λ per trailing index (e.g. per module of a (B, M) estimator)
+        self.forgetting = np.broadcast_to(lam, shape)
         self.mean = np.zeros(shape)
         self.mean_sq = np.zeros(shape)
         self.p = np.full(shape, p0)
 
     def update(self, index, d: np.ndarray) -> None:
         p = self.p[index]
-        gain = p / (self.forgetting + p)
+        lam = self.forgetting[index]
+        gain = p / (lam + p)
         self.mean[index] += gain * (d - self.mean[index])
         self.mean_sq[index] += gain * (d * d - self.mean_sq[index])
-        self.p[index] = (1.0 - gain) * p / self.forgetting
+        self.p[index] = (1.0 - gain) * p / lam
 
     def variance(self, index) -> np.ndarray:
         return np.maximum(self.mean_sq[index] - self.mean[index] ** 2, 0.0)
 
 
-def forgetting_factor(v: float) -> float:
-    """λ = 1 − v^(−2/3) (footnote 4), v = expected steps a module stays switched on."""
+def forgetting_factor(v):
+    """λ = 1 − v^(−2/3) (footnote 4), v = expected steps a module stays switched on.
+
+    ``v`` a number, or a sequence of numbers (one per module) giving a tuple of λ's.
+    """
+    if isinstance(v, (tuple, list, np.ndarray)):
+        return tuple(forgetting_factor(float(x)) for x in v)
     if not v > 1:
         raise ValueError(f"v={v!r}: the expected on-duration must be > 1 step")
     return 1.0 - v ** (-2.0 / 3.0)
@@ -136,7 +144,9 @@ class VarianceWeighted(CreditRule):
     """Variance-weighted credit assignment, Eq. 18.
 
     Module i keeps a local uncertainty σ_i²(s, a) for every pair and tracks, with a
-    recursive least-squares estimator with forgetting λ = 1 − v^(−2/3) (footnote 4),
+    recursive least-squares estimator with forgetting λ = 1 − v^(−2/3) (footnote 4;
+    ``expected_on_steps`` v is one number or one per module, as the modules' activation
+    probabilities may differ),
     the variance V_i of d_i = G − Σ_{j≠i} r̂_j — its on-line stand-in for
     Σ_{j≠i} σ_j² (the other modules' uncertainty plus observation noise). Its gain is
         β_i = σ_i² / (σ_i² + V_i)          (Eq. 18)
@@ -144,7 +154,7 @@ class VarianceWeighted(CreditRule):
     variance of a scalar Kalman update with process noise q.
     """
 
-    expected_on_steps: float = 62.5
+    expected_on_steps: float | tuple[float, ...] = 62.5
     sigma0_sq: float = 1.0
     process_var: float = 0.0
     min_noise_var: float = 1e-4

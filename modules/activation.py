@@ -29,7 +29,8 @@ class ActivationProtocol:
     """Episodes of Δ = ``episode_steps`` steps; at each start every pool switches on a
     uniformly drawn number of its modules, the subset drawn uniformly.
 
-    Grid world: pools (15 foods, counts (3,)) and (5 predators, counts (1,)), Δ = 50.
+    Grid world: pools (15 foods, counts (1, 2, 3); the paper: (3,)) and (5 predators,
+    counts (1,)), Δ = 50.
     Walkway: one pool (litter, obstacle, walkway) with counts (2, 3), Δ = 325.
     """
 
@@ -54,14 +55,26 @@ class ActivationProtocol:
     def max_active(self) -> int:
         return sum(max(p.counts) for p in self.pools)
 
-    def draw(self, rng: np.random.Generator) -> tuple[str, ...]:
-        """The active modules of one episode, in the order of ``modules``."""
-        active: list[str] = []
+    def draw_indices(self, rng: np.random.Generator) -> np.ndarray:
+        """Indices into ``modules`` (ascending, int) of one episode's active modules.
+
+        Per pool, in order: ``count = counts[rng.integers(len(counts))]`` (a pool with one
+        count draws no random number), then ``rng.choice(len(pool), count, replace=False)``.
+        The grid world's compiled engine replays exactly these draws.
+        """
+        active: list[int] = []
+        offset = 0
         for pool in self.pools:
             count = pool.counts[rng.integers(len(pool.counts))]
             chosen = rng.choice(len(pool.modules), size=count, replace=False)
-            active += [pool.modules[i] for i in sorted(chosen)]
-        return tuple(active)
+            active += [offset + int(i) for i in sorted(chosen)]
+            offset += len(pool.modules)
+        return np.array(active, dtype=np.int64)
+
+    def draw(self, rng: np.random.Generator) -> tuple[str, ...]:
+        """The active modules of one episode, in the order of ``modules``."""
+        names = self.modules
+        return tuple(names[i] for i in self.draw_indices(rng))
 
     def activation_probability(self, module: str) -> float:
         """P(module is on in an episode) under the uniform draws."""

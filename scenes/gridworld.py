@@ -21,6 +21,7 @@ on distinct random cells with the agent. Choices the paper leaves open, made her
 from __future__ import annotations
 
 import dataclasses
+import functools
 
 import numpy as np
 
@@ -29,6 +30,10 @@ N_CELLS = SIZE * SIZE
 N_STATES = N_CELLS * N_CELLS
 N_FOODS, N_PREDATORS = 15, 5
 N_ACTIONS = 8
+FOOD_NAMES = tuple(f"food{i}" for i in range(N_FOODS))
+PREDATOR_NAMES = tuple(f"predator{i}" for i in range(N_PREDATORS))
+MODULE_NAMES = FOOD_NAMES + PREDATOR_NAMES
+"""The 20 modules, one per object; module index i is position i here."""
 ACTIONS_DRDC = np.array([(-1, 0), (-1, 1), (0, 1), (1, 1), (1, 0), (1, -1), (0, -1), (-1, -1)])
 """The 8 compass moves as (row, column) steps: N, NE, E, SE, S, SW, W, NW."""
 
@@ -156,6 +161,7 @@ def true_rewards(cfg: GridWorldConfig) -> tuple[np.ndarray, np.ndarray]:
     return food, predator
 
 
+@functools.lru_cache(maxsize=2)
 def _transitions(cfg: GridWorldConfig) -> tuple[list, list]:
     """Each module MDP as a list over actions of (P (625, 625), R (625,))."""
     agent, obj = np.divmod(np.arange(N_STATES), N_CELLS)
@@ -196,3 +202,25 @@ def optimal_q(cfg: GridWorldConfig, gamma: float, tol: float = 1e-7) -> tuple[np
                 break
         result.append(q)
     return result[0], result[1]
+
+
+def policy_q(cfg: GridWorldConfig, gamma: float, pi: np.ndarray, predator: np.ndarray,
+             q0: np.ndarray | None = None, tol: float = 1e-9) -> np.ndarray:
+    """Q^π (n, 625, 8) of n module MDPs (a food's where ``predator[i]`` is False, else a
+    predator's) under the policies ``pi`` (n, 625, 8) (rows sum to 1), on the true
+    rewards: iterative policy evaluation of Eq. 1 in its Bellman form,
+    Q(s, a) = R(s, a) + γ Σ_s' P(s' | s, a) Σ_a' π(a' | s') Q(s', a'), from ``q0``
+    (default 0) until the largest change is below ``tol``. Dense reference (slow)."""
+    mdps = _transitions(cfg)
+    q = np.zeros(pi.shape) if q0 is None else np.array(q0, float).reshape(pi.shape)
+    for _ in range(100_000):
+        v = (pi * q).sum(axis=-1)                                    # (n, 625)
+        new = np.empty_like(q)
+        for i in range(pi.shape[0]):
+            mdp = mdps[int(bool(predator[i]))]
+            new[i] = np.stack([r + gamma * p @ v[i] for p, r in mdp], axis=1)
+        done = np.abs(new - q).max() < tol
+        q = new
+        if done:
+            break
+    return q

@@ -1,58 +1,93 @@
 """``walter bench gridworld``: grid-world environment steps per second.
 
-Prints, for one batch of runs in this process: the bare world dynamics (scenes.gridworld
-.step with random actions) and the full learning step (arbitration, credit, SARSA), both
-in environment steps per second summed over the batch, and their ratio.
+Three numbers, each in environment steps per second summed over all runs and threads:
+the bare world dynamics (compiled ``world_step``, random actions), the full learning step
+of the compiled engine (arbitration, world, credit, SARSA; the engine ``walter
+gridworld`` uses), and the numpy lock-step reference on the same runs (a few episodes).
+Wall-clock rates on a shared machine scale with the CPU the process gets, so the load
+average (``os.getloadavg``) is printed and stored with them. ``--out DIR`` writes
+``bench.json``.
 """
 from __future__ import annotations
 
+import concurrent.futures as cf
+import os
 import time
 
 import numpy as np
 
-from scenes import gridworld as gw
-from tools.experiments.gridworld import DEFAULT_LEARNERS, GridLearners, GridRunConfig
 from modules.errors import UserError
+from scenes import gridworld as gw
+from tools.experiments import io as wio
+from tools.experiments.gridworld import DEFAULT_LEARNERS, GridLearners, GridRunConfig
 
 
 def register(sub) -> None:
     parser = sub.add_parser("gridworld", help="grid-world environment steps per second")
-    parser.add_argument("--runs", type=int, default=28, help="runs in the batch (default: 28)")
-    parser.add_argument("--episodes", type=int, default=20, help="episodes timed (default: 20)")
+    parser.add_argument("--runs", type=int, default=35,
+                        help="runs in the batch (default: 35 = 7 learners x 5 seeds, as walter gridworld)")
+    parser.add_argument("--episodes", type=int, default=2000,
+                        help="episodes per run timed on the compiled engine (default: 2000)")
+    parser.add_argument("--numpy-episodes", type=int, default=3,
+                        help="episodes timed on the numpy reference (default: 3)")
+    parser.add_argument("--workers", type=int, default=2, help="threads (default: 2)")
+    parser.add_argument("--out", default=None, help="folder for bench.json (default: none)")
     parser.set_defaults(func=run)
 
 
-def _bare_world(cfg: gw.GridWorldConfig, runs: int, steps: int) -> float:
-    rng = np.random.default_rng(0)
-    k = cfg.n_active
-    agent = rng.integers(gw.N_CELLS, size=runs)
-    obj = np.stack([rng.permutation(gw.N_CELLS)[:k] for _ in range(runs)])
-    obj[obj == agent[:, None]] = (agent[:, None].repeat(k, 1)[obj == agent[:, None]] + 1) % gw.N_CELLS
-    active = np.ones((runs, k), bool)
-    actions = rng.integers(gw.N_ACTIONS, size=(steps, runs))
-    u = rng.random((steps, runs, k))
+def _runs(n: int) -> list[tuple[str, int]]:
+    return [(DEFAULT_LEARNERS[i % len(DEFAULT_LEARNERS)], i // len(DEFAULT_LEARNERS)) for i in range(n)]
+
+
+def _threads(workers: int, jobs: list) -> float:
+    """Wall seconds to run the callables ``jobs`` on ``workers`` threads."""
     t0 = time.perf_counter()
-    for t in range(steps):
-        agent, _ = gw.step(cfg, agent, obj, active, actions[t], t, u[t])
+    with cf.ThreadPoolExecutor(max_workers=workers) as pool:
+        for f in [pool.submit(job) for job in jobs]:
+            f.result()
     return time.perf_counter() - t0
 
 
-def run(args) -> int:
-    if args.runs < 1 or args.episodes < 1:
-        raise UserError(f"--runs {args.runs} --episodes {args.episodes}: both must be >= 1")
-    cfg = GridRunConfig(episodes=args.episodes, eval_points=2)
-    runs = [(DEFAULT_LEARNERS[i % len(DEFAULT_LEARNERS)], i) for i in range(args.runs)]
-    batch = GridLearners(cfg, runs)
-    steps = args.episodes * cfg.world.episode_steps
-    t_world = _bare_world(cfg.world, args.runs, steps)
+def measure(runs: int, episodes: int, numpy_episodes: int, workers: int) -> dict:
+    """The three rates (env steps per second, all threads together) and their context."""
+    from tools.experiments import gridworld_jit as jit
+    cfg = GridRunConfig(episodes=episodes, eval_points=2, workers=workers)
+    world, steps = cfg.world, cfg.world.episode_steps
+    load_before = os.getloadavg()
+    jit.bare_world(gw.MOVE, gw.CHASE, 1, 2, world.n_active, 0)          # compile / load cache
+    share = [len(range(w, runs, workers)) for w in range(workers)]
+    t_world = _threads(workers, [lambda n=n, w=w: jit.bare_world(gw.MOVE, gw.CHASE, n, episodes * steps,
+                                                                 world.n_active, w) for w, n in enumerate(share)])
+    engines = [jit.CompiledRun(cfg, name, s) for name, s in _runs(runs)]
+    engines[0].run_episodes(1)                                           # compile / load cache
+    t_learn = _threads(workers, [lambda e=e: e.run_episodes(episodes) for e in engines])
+    batch = GridLearners(cfg, _runs(runs))
     t0 = time.perf_counter()
-    for _ in range(args.episodes):
+    for _ in range(numpy_episodes):
         batch.run_episode()
-    t_learn = time.perf_counter() - t0
-    n = steps * args.runs
-    print(f"batch of {args.runs} runs, {steps} steps each")
-    print(f"  world dynamics only : {n / t_world:12,.0f} env steps/s")
-    print(f"  full learning step  : {n / t_learn:12,.0f} env steps/s   "
-          f"({t_learn / t_world:.1f}x the bare world step)")
-    print(f"  one core per worker; `walter gridworld --workers 2` runs two such batches at once")
+    t_numpy = time.perf_counter() - t0
+    n = runs * episodes * steps
+    return {"world_env_steps_per_s": n / t_world, "learning_env_steps_per_s": n / t_learn,
+            "numpy_learning_env_steps_per_s": runs * numpy_episodes * steps / t_numpy,
+            "workers": workers, "batch": runs, "episodes_per_run": episodes,
+            "env_steps_timed": n, "cpus": os.cpu_count(),
+            "loadavg_before": list(load_before), "loadavg_after": list(os.getloadavg())}
+
+
+def run(args) -> int:
+    if min(args.runs, args.episodes, args.numpy_episodes, args.workers) < 1:
+        raise UserError(f"--runs {args.runs} --episodes {args.episodes} --numpy-episodes "
+                        f"{args.numpy_episodes} --workers {args.workers}: all must be >= 1")
+    out = wio.prepare_out_dir(args.out) if args.out else None
+    r = measure(args.runs, args.episodes, args.numpy_episodes, args.workers)
+    print(f"grid world: {r['batch']} runs x {r['episodes_per_run']} episodes x 50 steps, "
+          f"{r['workers']} threads, {r['cpus']} CPUs, load average "
+          f"{r['loadavg_before'][0]:.2f} before, {r['loadavg_after'][0]:.2f} after")
+    print(f"  {'world dynamics (compiled)':<34}{r['world_env_steps_per_s']:>14,.0f} env steps/s")
+    print(f"  {'full learning step (compiled)':<34}{r['learning_env_steps_per_s']:>14,.0f} env steps/s")
+    print(f"  {'full learning step (numpy ref.)':<34}{r['numpy_learning_env_steps_per_s']:>14,.0f} env steps/s"
+          f"   (compiled = {r['learning_env_steps_per_s'] / r['numpy_learning_env_steps_per_s']:.0f}x)")
+    if out is not None:
+        wio.write_json(out / "bench.json", r)
+        print(f"wrote {out / 'bench.json'}")
     return 0

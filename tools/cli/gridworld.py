@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import dataclasses
-import multiprocessing as mp
 import sys
 import warnings
 from pathlib import Path
@@ -11,11 +10,11 @@ import numpy as np
 from tqdm import tqdm
 
 import credit
-from tools.experiments import io as wio
 from tools.cli.args import add_dataclass_args, dataclass_from_args
-from tools.experiments.gridworld import GridRunConfig, run_batch
+from tools.experiments import io as wio
+from tools.experiments.gridworld import GridRunConfig, run_all
 
-CURVES = ("reward_per_step", "rms_reward_error", "rms_value_error")
+CURVES = ("reward_per_step", "rms_reward_error", "rms_value_error", "rms_value_error_optimal")
 
 
 def register(sub) -> None:
@@ -28,57 +27,12 @@ def register(sub) -> None:
     parser.set_defaults(func=run)
 
 
-def _worker(cfg, runs, counter, queue):
-    def tick(n):
-        with counter.get_lock():
-            counter.value += n
-    try:
-        queue.put(("ok", run_batch(cfg, runs, progress=tick)))
-    except BaseException as exc:  # report, don't hang the parent
-        queue.put(("error", f"{type(exc).__name__}: {exc}"))
-
-
-def run_all(cfg: GridRunConfig, *, show_progress: bool = True) -> dict:
-    """Run every (learner, seed); returns ``{(learner, seed): {curve: array}}``."""
-    runs = [(name, s) for name in cfg.learners for s in range(cfg.seeds)]
-    workers = min(cfg.workers, len(runs))
-    shares = [runs[i::workers] for i in range(workers)]
-    ctx = mp.get_context("fork")
-    counter = ctx.Value("q", 0)
-    total = cfg.episodes * workers
-    bar = tqdm(total=total, desc="gridworld", unit="ep", disable=not show_progress,
-               file=sys.stderr, dynamic_ncols=True)
-    results: dict = {}
-    if workers == 1:
-        results.update(run_batch(cfg, runs, progress=bar.update))
-    else:
-        queue = ctx.Queue()
-        procs = [ctx.Process(target=_worker, args=(cfg, share, counter, queue), daemon=True)
-                 for share in shares]
-        for p in procs:
-            p.start()
-        try:
-            for _ in procs:
-                while True:
-                    try:
-                        status, payload = queue.get(timeout=0.25)
-                        break
-                    except Exception:  # queue.Empty: refresh the bar, check the workers
-                        bar.n = counter.value
-                        bar.refresh()
-                        if not any(p.is_alive() for p in procs) and queue.empty():
-                            raise RuntimeError("a grid-world worker died") from None
-                if status != "ok":
-                    raise RuntimeError(f"grid-world worker failed: {payload}")
-                results.update(payload)
-        finally:
-            for p in procs:
-                if p.is_alive():
-                    p.terminate()
-                p.join()
-        bar.n = total
-    bar.close()
-    return results
+def run_with_progress(cfg: GridRunConfig, *, show_progress: bool = True) -> dict:
+    """``run_all`` with a progress bar on stderr (episodes summed over runs)."""
+    total = cfg.episodes * len(cfg.runs())
+    with tqdm(total=total, desc="gridworld", unit="ep", disable=not show_progress,
+              file=sys.stderr, dynamic_ncols=True, unit_scale=True) as bar:
+        return run_all(cfg, progress=bar.update)
 
 
 def summarise(cfg: GridRunConfig, results: dict) -> dict:
@@ -95,13 +49,13 @@ def summarise(cfg: GridRunConfig, results: dict) -> dict:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             out["converges"][name] = credit.check_convergence(rule, k)
-        per_seed = [results[(name, s)] for s in range(cfg.seeds)]
+        per_seed = [results[(name, s)] for s in cfg.seeds]
         out["curves"][name] = {c: [r[c].tolist() for r in per_seed] for c in CURVES}
         out["mean_estimate_on_paid"][name] = {
             kind: mean_ci95([r["mean_estimate_on_paid"][kind] for r in per_seed])
             for kind in ("food", "predator")}
         for block, pick in (("final", _last_tenth), ("early", _first_tenth), ("mean", _all)):
-            out[block][name] = {c: mean_ci95([pick(r[c], c) for r in per_seed]) for c in CURVES}
+            out[block][name] = {c: mean_ci95([pick(r[c]) for r in per_seed]) for c in CURVES}
     return out
 
 
@@ -109,22 +63,22 @@ def _span(n: int) -> int:
     return max(1, int(round(0.1 * n)))
 
 
-def _first_tenth(x, curve):
+def _first_tenth(x) -> float:
     x = np.asarray(x)
     return float(x[: _span(len(x))].mean())
 
 
-def _last_tenth(x, curve):
+def _last_tenth(x) -> float:
     x = np.asarray(x)
     return float(x[-_span(len(x)):].mean())
 
 
-def _all(x, curve):
+def _all(x) -> float:
     return float(np.mean(x))
 
 
 def write_outputs(cfg: GridRunConfig, results: dict, out: Path) -> dict:
-    from tools.figures import common as figures
+    from tools.figures import gridworld as figures
     from tools.recording.sink import RerunSink
 
     metrics = summarise(cfg, results)
@@ -132,17 +86,14 @@ def write_outputs(cfg: GridRunConfig, results: dict, out: Path) -> dict:
     episodes = np.arange(1, cfg.episodes + 1)
     curves = {name: {c: np.asarray(v) for c, v in metrics["curves"][name].items()}
               for name in cfg.learners}
-    figures.fig6(curves, episodes, evals, out / "fig6.png",
-                 title=f"grid world, {cfg.seeds} seeds, foods per episode {','.join(map(str, cfg.active_foods))}, "
-                       f"reward noise s.d. {cfg.reward_noise:g}")
+    figures.fig6(curves, episodes, evals, out / "fig6.png", title=figures.title(cfg))
     with RerunSink(out / "run.rrd", application_id="walter_gridworld", blueprint=None) as sink:
         sink.log_config(metrics["config"])
         for name, c in curves.items():
             sink.log_curves(f"gridworld/{name}", "episode", episodes,
                             {"reward_per_step": c["reward_per_step"].mean(axis=0)})
             sink.log_curves(f"gridworld/{name}", "episode", evals,
-                            {"rms_reward_error": c["rms_reward_error"].mean(axis=0),
-                             "rms_value_error": c["rms_value_error"].mean(axis=0)})
+                            {key: c[key].mean(axis=0) for key in CURVES[1:]})
     wio.write_json(out / "metrics.json", metrics)
     return metrics
 
@@ -159,7 +110,7 @@ def run(args) -> int:
     if set(cfg.active_foods) == {3}:
         print("note: with exactly 3 foods + 1 predator per episode the food/predator split of G "
               "is not identifiable (see README)", file=sys.stderr)
-    results = run_all(cfg)
+    results = run_with_progress(cfg)
     metrics = write_outputs(cfg, results, out)
     print(format_table(metrics))
     print(f"wrote {out / 'metrics.json'}, {out / 'fig6.png'}, {out / 'run.rrd'}")
@@ -167,13 +118,14 @@ def run(args) -> int:
 
 
 def format_table(metrics: dict) -> str:
-    rows = [f"{'learner':>10}  {'reward/step early→final':>24}  {'reward error early→final':>25}  "
-            f"{'value error early→final':>24}"]
+    """Early → final (first → last tenth of each curve, mean over seeds) per learner."""
+    heads = ("reward/step", "reward error", "value error", "vs Q*")
+    rows = [f"{'learner':>10}  " + "  ".join(f"{h + ' early→final':>25}" for h in heads)]
     for name in metrics["final"]:
         cells = []
         for c in CURVES:
             e, f = metrics["early"][name][c]["mean"], metrics["final"][name][c]["mean"]
             cells.append(f"{e:10.3f} → {f:<10.3f}")
         flag = "" if metrics["converges"][name] else "  (k-1)β ≥ 1"
-        rows.append(f"{name:>10}  " + "  ".join(f"{c:>24}" for c in cells) + flag)
+        rows.append(f"{name:>10}  " + "  ".join(f"{c:>25}" for c in cells) + flag)
     return "\n".join(rows)
