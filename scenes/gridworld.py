@@ -24,6 +24,7 @@ import dataclasses
 import functools
 
 import numpy as np
+from scipy import sparse
 
 SIZE = 5
 N_CELLS = SIZE * SIZE
@@ -163,7 +164,7 @@ def true_rewards(cfg: GridWorldConfig) -> tuple[np.ndarray, np.ndarray]:
 
 @functools.lru_cache(maxsize=2)
 def _transitions(cfg: GridWorldConfig) -> tuple[list, list]:
-    """Each module MDP as a list over actions of (P (625, 625), R (625,))."""
+    """Each module MDP as a list over actions of (P (625, 625) sparse, R (625,))."""
     agent, obj = np.divmod(np.arange(N_STATES), N_CELLS)
     food_r, pred_r = true_rewards(cfg)
     food, pred = [], []
@@ -175,7 +176,7 @@ def _transitions(cfg: GridWorldConfig) -> tuple[list, list]:
         for i in np.flatnonzero(eaten):
             others = np.delete(np.arange(N_CELLS), nxt[i])
             p_food[i, module_state(nxt[i], others)] = 1.0 / len(others)
-        food.append((p_food, food_r[:, a]))
+        food.append((sparse.csr_array(p_food), food_r[:, a]))
         p_pred = np.zeros((N_STATES, N_STATES))
         for moves, pos in ((0.5, CHASE[obj, nxt]), (0.5, obj)):
             ok = pos != nxt
@@ -183,7 +184,7 @@ def _transitions(cfg: GridWorldConfig) -> tuple[list, list]:
             for i in np.flatnonzero(~ok):
                 others = np.delete(np.arange(N_CELLS), nxt[i])
                 p_pred[i, module_state(nxt[i], others)] += moves / len(others)
-        pred.append((p_pred, pred_r[:, a]))
+        pred.append((sparse.csr_array(p_pred), pred_r[:, a]))
     return food, pred
 
 
@@ -210,7 +211,8 @@ def policy_q(cfg: GridWorldConfig, gamma: float, pi: np.ndarray, predator: np.nd
     predator's) under the policies ``pi`` (n, 625, 8) (rows sum to 1), on the true
     rewards: iterative policy evaluation of Eq. 1 in its Bellman form,
     Q(s, a) = R(s, a) + γ Σ_s' P(s' | s, a) Σ_a' π(a' | s') Q(s', a'), from ``q0``
-    (default 0) until the largest change is below ``tol``. Dense reference (slow)."""
+    (default 0) until the largest change is below ``tol``. The matrix form (sparse P of
+    each action), the reference of the compiled ``policy_values``."""
     mdps = _transitions(cfg)
     q = np.zeros(pi.shape) if q0 is None else np.array(q0, float).reshape(pi.shape)
     for _ in range(100_000):

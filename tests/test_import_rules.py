@@ -16,7 +16,7 @@ PURE = ["credit", "modules.constants", "modules.frames", "modules.errors", "modu
         "modules.perception", "scenes.layout", "scenes.gridworld", "tools.experiments.gridworld",
         "modules.irl", "modules.irl.kinematics", "modules.irl.model", "modules.irl.dp",
         "modules.irl.likelihood", "modules.irl.fit", "tools.experiments.irl",
-        "tools.experiments.trajectories"]
+        "tools.experiments.trajectories", "tools.experiments.gridworld_jit"]
 
 
 def _loaded_after(code: str) -> list[str]:

@@ -103,6 +103,29 @@ def test_true_rewards_and_q_star():
     assert 0 < qp.max() <= 0.5 / (1 - 0.9) + 1e-9
 
 
+def test_policy_q_by_hand_agent_that_never_moves():
+    """Policy "always N": an agent in the top row never moves. A food module's Q^π
+    (Eq. 1) is then 1 for eating the food next door now and 0 for everything else."""
+    cfg = gw.GridWorldConfig()
+    pi = np.zeros((1, gw.N_STATES, gw.N_ACTIONS))
+    pi[..., N] = 1.0
+    q = gw.policy_q(cfg, 0.9, pi, np.array([False]))[0]
+    next_door = gw.module_state(np.array(cell(0, 0)), np.array(cell(0, 1)))
+    two_away = gw.module_state(np.array(cell(0, 0)), np.array(cell(0, 2)))
+    assert q[next_door, E] == pytest.approx(1.0, abs=1e-8)      # eat, then stand still forever
+    assert q[two_away, E] == pytest.approx(0.0, abs=1e-8)
+    assert np.abs(q[next_door, N]) < 1e-8
+
+
+def test_policy_q_of_the_greedy_policy_of_q_star_is_q_star():
+    cfg = gw.GridWorldConfig(food_reward=1.0, predator_reward=0.5)
+    qf, qp = gw.optimal_q(cfg, gamma=0.9)
+    greedy = np.stack([np.eye(gw.N_ACTIONS)[qf.argmax(1)], np.eye(gw.N_ACTIONS)[qp.argmax(1)]])
+    q = gw.policy_q(cfg, 0.9, greedy, np.array([False, True]))
+    np.testing.assert_allclose(q[0], qf, atol=1e-5)
+    np.testing.assert_allclose(q[1], qp, atol=1e-5)
+
+
 @pytest.mark.parametrize("bad", [dict(food_reward=float("nan")), dict(episode_steps=1),
                                  dict(active_foods=(0,)), dict(active_foods=(4,))])
 def test_config_rejects(bad):

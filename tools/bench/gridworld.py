@@ -5,7 +5,8 @@ the bare world dynamics (compiled ``world_step``, random actions), the full lear
 of the compiled engine (arbitration, world, credit, SARSA; the engine ``walter
 gridworld`` uses), and the numpy lock-step reference on the same runs (a few episodes).
 Wall-clock rates on a shared machine scale with the CPU the process gets, so the load
-average (``os.getloadavg``) is printed and stored with them. ``--out DIR`` writes
+average (``os.getloadavg``) and the rates per CPU second of this process are printed and
+stored with them. ``--out DIR`` writes
 ``bench.json``.
 """
 from __future__ import annotations
@@ -39,13 +40,14 @@ def _runs(n: int) -> list[tuple[str, int]]:
     return [(DEFAULT_LEARNERS[i % len(DEFAULT_LEARNERS)], i // len(DEFAULT_LEARNERS)) for i in range(n)]
 
 
-def _threads(workers: int, jobs: list) -> float:
-    """Wall seconds to run the callables ``jobs`` on ``workers`` threads."""
-    t0 = time.perf_counter()
+def _threads(workers: int, jobs: list) -> tuple[float, float]:
+    """(wall seconds, CPU seconds of this process) to run the callables ``jobs`` on
+    ``workers`` threads."""
+    t0, c0 = time.perf_counter(), time.process_time()
     with cf.ThreadPoolExecutor(max_workers=workers) as pool:
         for f in [pool.submit(job) for job in jobs]:
             f.result()
-    return time.perf_counter() - t0
+    return time.perf_counter() - t0, time.process_time() - c0
 
 
 def measure(runs: int, episodes: int, numpy_episodes: int, workers: int) -> dict:
@@ -56,19 +58,21 @@ def measure(runs: int, episodes: int, numpy_episodes: int, workers: int) -> dict
     load_before = os.getloadavg()
     jit.bare_world(gw.MOVE, gw.CHASE, 1, 2, world.n_active, 0)          # compile / load cache
     share = [len(range(w, runs, workers)) for w in range(workers)]
-    t_world = _threads(workers, [lambda n=n, w=w: jit.bare_world(gw.MOVE, gw.CHASE, n, episodes * steps,
+    t_world, c_world = _threads(workers, [lambda n=n, w=w: jit.bare_world(gw.MOVE, gw.CHASE, n, episodes * steps,
                                                                  world.n_active, w) for w, n in enumerate(share)])
     engines = [jit.CompiledRun(cfg, name, s) for name, s in _runs(runs)]
     engines[0].run_episodes(1)                                           # compile / load cache
-    t_learn = _threads(workers, [lambda e=e: e.run_episodes(episodes) for e in engines])
+    t_learn, c_learn = _threads(workers, [lambda e=e: e.run_episodes(episodes) for e in engines])
     batch = GridLearners(cfg, _runs(runs))
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     for _ in range(numpy_episodes):
         batch.run_episode()
-    t_numpy = time.perf_counter() - t0
-    n = runs * episodes * steps
+    t_numpy, c_numpy = time.perf_counter() - t0, time.process_time() - c0
+    n, n_numpy = runs * episodes * steps, runs * numpy_episodes * steps
     return {"world_env_steps_per_s": n / t_world, "learning_env_steps_per_s": n / t_learn,
-            "numpy_learning_env_steps_per_s": runs * numpy_episodes * steps / t_numpy,
+            "numpy_learning_env_steps_per_s": n_numpy / t_numpy,
+            "world_env_steps_per_cpu_s": n / c_world, "learning_env_steps_per_cpu_s": n / c_learn,
+            "numpy_learning_env_steps_per_cpu_s": n_numpy / c_numpy,
             "workers": workers, "batch": runs, "episodes_per_run": episodes,
             "env_steps_timed": n, "cpus": os.cpu_count(),
             "loadavg_before": list(load_before), "loadavg_after": list(os.getloadavg())}
@@ -83,10 +87,12 @@ def run(args) -> int:
     print(f"grid world: {r['batch']} runs x {r['episodes_per_run']} episodes x 50 steps, "
           f"{r['workers']} threads, {r['cpus']} CPUs, load average "
           f"{r['loadavg_before'][0]:.2f} before, {r['loadavg_after'][0]:.2f} after")
-    print(f"  {'world dynamics (compiled)':<34}{r['world_env_steps_per_s']:>14,.0f} env steps/s")
-    print(f"  {'full learning step (compiled)':<34}{r['learning_env_steps_per_s']:>14,.0f} env steps/s")
-    print(f"  {'full learning step (numpy ref.)':<34}{r['numpy_learning_env_steps_per_s']:>14,.0f} env steps/s"
-          f"   (compiled = {r['learning_env_steps_per_s'] / r['numpy_learning_env_steps_per_s']:.0f}x)")
+    print(f"  {'':<34}{'env steps/s':>14}{'per CPU second':>16}")
+    for label, key in (("world dynamics (compiled)", "world"), ("full learning step (compiled)", "learning"),
+                       ("full learning step (numpy ref.)", "numpy_learning")):
+        print(f"  {label:<34}{r[key + '_env_steps_per_s']:>14,.0f}{r[key + '_env_steps_per_cpu_s']:>16,.0f}")
+    print(f"  compiled / numpy per CPU second: "
+          f"{r['learning_env_steps_per_cpu_s'] / r['numpy_learning_env_steps_per_cpu_s']:.0f}x")
     if out is not None:
         wio.write_json(out / "bench.json", r)
         print(f"wrote {out / 'bench.json'}")

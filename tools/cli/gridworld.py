@@ -35,12 +35,31 @@ def run_with_progress(cfg: GridRunConfig, *, show_progress: bool = True) -> dict
         return run_all(cfg, progress=bar.update)
 
 
+REWARD_POINTS = 2000
+"""about this many points on the stored reward curve"""
+
+
+def reward_blocks(cfg: GridRunConfig) -> np.ndarray:
+    """First episode (0-based) of each block the stored reward curve averages over: blocks
+    of ``episodes // 2000`` episodes (1 for runs up to 4000 episodes), the last one longer."""
+    width = max(1, cfg.episodes // REWARD_POINTS)
+    return np.arange(0, cfg.episodes - width + 1, width)
+
+
+def _block_means(x: np.ndarray, starts: np.ndarray) -> np.ndarray:
+    return np.add.reduceat(x, starts) / np.diff(np.append(starts, len(x)))
+
+
 def summarise(cfg: GridRunConfig, results: dict) -> dict:
-    """metrics.json content: config, per-seed curves, ``final``/``early``/``mean`` blocks."""
+    """metrics.json content: config, per-seed curves (the reward per step averaged over
+    the blocks starting at ``reward_block_starts``), ``final``/``early``/``mean`` blocks
+    (computed from the per-episode curves)."""
     from tools.experiments.stats import mean_ci95   # scipy: imported only when a run summarises
     evals = cfg.eval_episodes()
     k = cfg.world.n_active
+    starts = reward_blocks(cfg)
     out = {"config": dataclasses.asdict(cfg), "eval_episodes": evals.tolist(),
+           "reward_block_starts": starts.tolist(),
            "max_active_modules": k, "curves": {}, "final": {}, "early": {}, "mean": {},
            "converges": {}, "mean_estimate_on_paid": {},
            "configured_reward": {"food": cfg.food_reward, "predator": cfg.predator_reward}}
@@ -50,7 +69,9 @@ def summarise(cfg: GridRunConfig, results: dict) -> dict:
             warnings.simplefilter("ignore")
             out["converges"][name] = credit.check_convergence(rule, k)
         per_seed = [results[(name, s)] for s in cfg.seeds]
-        out["curves"][name] = {c: [r[c].tolist() for r in per_seed] for c in CURVES}
+        out["curves"][name] = {c: [r[c].tolist() for r in per_seed] for c in CURVES[1:]}
+        out["curves"][name]["reward_per_step"] = [_block_means(r["reward_per_step"], starts).tolist()
+                                                  for r in per_seed]
         out["mean_estimate_on_paid"][name] = {
             kind: mean_ci95([r["mean_estimate_on_paid"][kind] for r in per_seed])
             for kind in ("food", "predator")}
@@ -83,15 +104,16 @@ def write_outputs(cfg: GridRunConfig, results: dict, out: Path) -> dict:
 
     metrics = summarise(cfg, results)
     evals = np.asarray(metrics["eval_episodes"])
-    episodes = np.arange(1, cfg.episodes + 1)
-    curves = {name: {c: np.asarray(v) for c, v in metrics["curves"][name].items()}
-              for name in cfg.learners}
-    figures.fig6(curves, episodes, evals, out / "fig6.png", title=figures.title(cfg))
+    curves = {name: {c: np.asarray([results[(name, s)][c] for s in cfg.seeds]) for c in CURVES}
+              for name in cfg.learners}                      # per-episode rewards for the figure
+    figures.fig6(curves, np.arange(1, cfg.episodes + 1), evals, out / "fig6.png", title=figures.title(cfg))
+    blocks = np.asarray(metrics["reward_block_starts"]) + 1
     with RerunSink(out / "run.rrd", application_id="walter_gridworld", blueprint=None) as sink:
         sink.log_config(metrics["config"])
         for name, c in curves.items():
-            sink.log_curves(f"gridworld/{name}", "episode", episodes,
-                            {"reward_per_step": c["reward_per_step"].mean(axis=0)})
+            stored = np.asarray(metrics["curves"][name]["reward_per_step"])
+            sink.log_curves(f"gridworld/{name}", "episode", blocks,
+                            {"reward_per_step": stored.mean(axis=0)})
             sink.log_curves(f"gridworld/{name}", "episode", evals,
                             {key: c[key].mean(axis=0) for key in CURVES[1:]})
     wio.write_json(out / "metrics.json", metrics)

@@ -4,7 +4,8 @@ from __future__ import annotations
 import numpy as np
 from scipy import stats
 
-from tools.experiments.stats import moving_average
+from matplotlib.ticker import NullFormatter
+
 from tools.figures.common import plt, save
 
 PANELS = (("reward_per_step", "average reward per step"),
@@ -29,26 +30,43 @@ def _band(ax, x, runs: np.ndarray, label: str, color) -> None:
         ax.fill_between(x, mean - half, mean + half, color=color, alpha=0.2, lw=0)
 
 
+def log_bins(per_episode: np.ndarray, n_bins: int = 60, first: int = 10) -> tuple[np.ndarray, np.ndarray]:
+    """Means of ``per_episode`` (n_seeds, n) over bins of episodes: the first ``first``
+    episodes, then log-spaced bins; returns the bins' mean episode (1-based) and the
+    binned values (n_seeds, at most n_bins + 1)."""
+    n = per_episode.shape[-1]
+    first = min(first, n)
+    edges = np.unique(np.concatenate([[0], np.geomspace(first, n, n_bins).round()]).astype(int))
+    sums = np.add.reduceat(per_episode, edges[:-1], axis=-1)
+    widths = np.diff(edges)
+    centres = (edges[:-1] + edges[1:] - 1) / 2 + 1
+    return centres, sums / widths
+
+
 def fig6(curves: dict[str, dict[str, np.ndarray]], episodes: np.ndarray, eval_episodes: np.ndarray,
          path, *, title: str = "") -> None:
     """The three panels of the paper's Fig. 6 against episodes (log axis, so the fast
     early learning and the slow convergence both show); one curve + 95% CI band (over
     seeds) per learner. ``curves[learner][name]`` is (n_seeds, n) for each curve name;
-    the reward per step is averaged over windows of 1/200 of the run."""
+    the reward per step is averaged over log-spaced bins of episodes."""
     fig, axes = plt.subplots(1, 3, figsize=(16, 4.4))
     colors = plt.cm.tab10(np.arange(10))
-    window = max(1, len(episodes) // 200)
+    means = []
     for i, (learner, c) in enumerate(curves.items()):
         col = colors[i % 10]
-        _band(axes[0], episodes, moving_average(c["reward_per_step"], window), learner, col)
+        x, binned = log_bins(c["reward_per_step"])
+        _band(axes[0], x, binned, learner, col)
+        means.append(binned.mean(axis=0))
         _band(axes[1], eval_episodes, c["rms_reward_error"], learner, col)
         _band(axes[2], eval_episodes, c["rms_value_error"], learner, col)
     for ax, (_, label) in zip(axes, PANELS):
         ax.set_xlabel("episode")
         ax.set_xscale("log")
+        ax.xaxis.set_minor_formatter(NullFormatter())
         ax.set_title(label, fontsize=10)
-        ax.grid(alpha=0.3, which="both")
-    axes[0].set_title(f"{PANELS[0][1]} ({window}-episode moving average)", fontsize=10)
+        ax.grid(alpha=0.3)
+    lo, hi = min(m.min() for m in means), max(m.max() for m in means)
+    axes[0].set_ylim(lo - 0.1 * (hi - lo) - 0.01, hi + 0.1 * (hi - lo) + 0.01)   # the means, not the bands
     axes[1].set_ylim(bottom=0)
     axes[2].set_ylim(bottom=0)
     axes[0].legend(fontsize=8, loc="upper left")
