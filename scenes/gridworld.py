@@ -24,7 +24,6 @@ import dataclasses
 import functools
 
 import numpy as np
-from scipy import sparse
 
 SIZE = 5
 N_CELLS = SIZE * SIZE
@@ -165,6 +164,7 @@ def true_rewards(cfg: GridWorldConfig) -> tuple[np.ndarray, np.ndarray]:
 @functools.lru_cache(maxsize=2)
 def _transitions(cfg: GridWorldConfig) -> tuple[list, list]:
     """Each module MDP as a list over actions of (P (625, 625) sparse, R (625,))."""
+    from scipy import sparse   # here, so that importing the world (and walter --help) stays light
     agent, obj = np.divmod(np.arange(N_STATES), N_CELLS)
     food_r, pred_r = true_rewards(cfg)
     food, pred = [], []
