@@ -1,6 +1,7 @@
 """The grid-world runner and ``walter gridworld`` end to end (small runs)."""
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -140,12 +141,16 @@ def test_interrupt_ends_the_run_and_leaves_no_process(tmp_path, sig):
     err = []
     reader = threading.Thread(target=lambda: err.extend(iter(lambda: proc.stderr.read(1), "")), daemon=True)
     reader.start()
-    deadline = time.monotonic() + 120
-    while "gridworld:" not in "".join(err) and time.monotonic() < deadline:   # the run has started
-        time.sleep(0.2)
-    time.sleep(1)
-    proc.send_signal(sig)
-    proc.wait(timeout=60)
+    try:
+        deadline = time.monotonic() + 180
+        while not re.search(r"\dk/", "".join(err)) and time.monotonic() < deadline:
+            time.sleep(0.2)                # until the threads have played 1000 episodes
+        proc.send_signal(sig)
+        proc.wait(timeout=30)
+    finally:
+        if proc.poll() is None:        # never leave it running, even when the test fails
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
     reader.join(timeout=10)
     err = "".join(err)
     assert proc.returncode == (130 if sig == signal.SIGINT else -signal.SIGTERM), err

@@ -18,7 +18,6 @@ or its engine. Two engines compute the same tables (``GridRunConfig.engine``):
 """
 from __future__ import annotations
 
-import concurrent.futures as cf
 import dataclasses
 import threading
 import zlib
@@ -376,10 +375,12 @@ def run_batch(cfg: GridRunConfig, runs: list[tuple[str, int]],
 def run_all(cfg: GridRunConfig, progress: Callable[[int], None] | None = None) -> dict:
     """Every (learner, seed) of ``cfg``; returns ``{(learner, seed): curves}``.
 
-    The compiled engine runs the runs on ``cfg.workers`` threads (it releases the GIL);
-    the numpy engine runs them as one lock-step batch here. ``progress(n)`` gets episodes
-    done summed over runs. On KeyboardInterrupt the threads stop at their next block of
-    at most 1000 episodes and the interrupt propagates; no process is ever started.
+    The compiled engine runs the runs on ``cfg.workers`` daemon threads (the kernel
+    releases the GIL); the numpy engine runs them as one lock-step batch here.
+    ``progress(n)`` gets episodes done, summed over runs. On KeyboardInterrupt the
+    interrupt propagates at once: the threads stop at their next block of at most 1000
+    episodes, and being daemons they never hold up the exit of the interpreter (a thread
+    still compiling the kernel is simply dropped). No process is ever started.
     """
     runs = cfg.runs()
     truth = Truth(cfg)
@@ -389,22 +390,42 @@ def run_all(cfg: GridRunConfig, progress: Callable[[int], None] | None = None) -
         return run_batch(cfg, runs, None if progress is None else (lambda n: progress(n * scale)),
                          truth=truth)
     stop, lock = threading.Event(), threading.Lock()
+    todo = list(reversed(runs))
+    results: dict = {}
+    failures: list[BaseException] = []
 
     def tick(n):
         if progress is not None:
             with lock:
                 progress(n)
 
-    results: dict = {}
-    pool = cf.ThreadPoolExecutor(max_workers=min(cfg.workers, len(runs)), thread_name_prefix="gridworld")
+    def work():
+        while not stop.is_set():
+            with lock:
+                if not todo:
+                    return
+                run = todo.pop()
+            try:
+                out = run_batch(cfg, [run], tick, stop, truth)
+            except Interrupted:
+                return
+            except BaseException as exc:   # re-raised in the calling thread
+                failures.append(exc)
+                stop.set()
+                return
+            with lock:
+                results.update(out)
+
+    threads = [threading.Thread(target=work, name=f"gridworld-{i}", daemon=True)
+               for i in range(min(cfg.workers, len(runs)))]
     try:
-        futures = [pool.submit(run_batch, cfg, [run], tick, stop, truth) for run in runs]
-        pending = set(futures)
-        while pending:   # wait in short slices so Ctrl-C reaches this thread
-            done, pending = cf.wait(pending, timeout=0.2, return_when=cf.FIRST_EXCEPTION)
-            for f in done:
-                results.update(f.result())
+        for t in threads:
+            t.start()
+        for t in threads:
+            while t.is_alive():            # join in short slices so Ctrl-C reaches this thread
+                t.join(timeout=0.2)
     finally:
         stop.set()
-        pool.shutdown(wait=True, cancel_futures=True)
+    if failures:
+        raise failures[0]
     return {run: results[run] for run in runs}
