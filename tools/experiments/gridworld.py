@@ -13,8 +13,8 @@ or its engine. Two engines compute the same tables (``GridRunConfig.engine``):
   from the library parts (``scenes.gridworld.step``, ``modules.arbitration``, the
   ``credit`` rules, ``modules.sarsa``, ``modules.activation``). The reference.
 * ``compiled``: ``tools.experiments.gridworld_jit`` (numba), one run at a time, runs in
-  parallel threads; ~60x faster per core; equal to the reference table for table
-  (``tests/tools/test_gridworld_engines.py``).
+  parallel threads, tens of times faster per core (``walter bench gridworld``); equal to
+  the reference table for table (``tests/tools/test_gridworld_engines.py``).
 """
 from __future__ import annotations
 
@@ -76,7 +76,7 @@ class GridRunConfig:
     workers: int = 2
     """threads running the runs of the compiled engine in parallel"""
     engine: Literal["compiled", "numpy"] = "compiled"
-    """compiled (numba, fast) or numpy (the lock-step reference; same tables, ~60x slower)"""
+    """compiled (numba, fast) or numpy (the lock-step reference: same tables, much slower)"""
 
     def __post_init__(self) -> None:
         if self.episodes < 1:

@@ -11,9 +11,10 @@ operation in the reference's order (numpy sums 4 slots left to right, 8 actions 
 probability by ~1e-16: an action changes only if a uniform falls that close to a CDF
 step. ``tests/tools/test_gridworld_engines.py`` checks the tables are equal.
 
-Why compiled: the reference spends ~0.5 ms of numpy call overhead per lock-step step
-whatever the batch (cProfile, README), so ~35 runs make ~70 000 env steps/s per core; a
-compiled step of one run costs ~0.2 µs.
+Why compiled: the reference spends its time in numpy call overhead (~130 small calls per
+lock-step step whatever the batch; cProfile in the README), so all 35 runs of a default
+experiment in one batch make well under 100 000 env steps per CPU second, while the
+compiled step of one run takes about half a microsecond (``walter bench gridworld``).
 """
 from __future__ import annotations
 
