@@ -49,10 +49,11 @@ class TemperatureSchedule:
     """e-folding time of the decay, in episodes"""
 
     def __post_init__(self) -> None:
-        if not (self.tau_start > 0 and self.tau_end > 0):
-            raise ValueError(f"tau_start={self.tau_start!r}, tau_end={self.tau_end!r}: must be > 0")
-        if not self.decay_episodes > 0:
-            raise ValueError(f"decay_episodes={self.decay_episodes!r}: must be > 0")
+        if not (0 < self.tau_start < np.inf and 0 < self.tau_end < np.inf):
+            raise ValueError(f"tau_start={self.tau_start!r}, tau_end={self.tau_end!r}: must be "
+                             "finite and > 0")
+        if not 0 < self.decay_episodes < np.inf:
+            raise ValueError(f"decay_episodes={self.decay_episodes!r}: must be finite and > 0")
 
     def __call__(self, episode: int | float) -> float:
         return float(self.tau_end + (self.tau_start - self.tau_end)

@@ -21,6 +21,17 @@ import numpy as np
 from modules.frames import wrap_angle
 from modules.errors import UserError
 
+MAX_LENGTH_M = 2000.0
+"""Longest walkway a spec may ask for (bounded work: one build stays within seconds)."""
+MAX_PIECES = 200
+"""Most straight pieces of the centre line (``ceil(length_m / segment_length_m)``); each
+is one walkway geom, rebuilt every episode (~4 ms each on the 2-core machines)."""
+MAX_OBJECTS = 200
+"""Most litter objects, and most obstacles, per episode (each is a prop, ~15 ms per episode
+rebuild each; the paper has 35-40 of each)."""
+PLACEMENT_ATTEMPTS = 200
+"""Rejection-sampling draws per object before a layout is declared unplaceable."""
+
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class LayoutConfig:
@@ -84,6 +95,47 @@ class LayoutConfig:
         if abs(self.start_offset_m) > self.band_m + self.width_m:
             raise UserError(f"start_offset_m={self.start_offset_m!r}: must be within "
                              "+-(band_m + width_m)")
+        if self.length_m > MAX_LENGTH_M:
+            raise UserError(f"length_m={self.length_m!r}: must be <= {MAX_LENGTH_M:g}")
+        if not self.length_m / self.segment_length_m <= MAX_PIECES:
+            raise UserError(f"segment_length_m={self.segment_length_m!r}: makes "
+                            f"{self.length_m / self.segment_length_m:.3g} pieces of a "
+                            f"{self.length_m:g} m walkway; at most "
+                            f"{MAX_PIECES}, i.e. segment_length_m >= "
+                            f"{self.length_m / MAX_PIECES:.4g}")
+        for name in ("litter_count", "obstacle_count"):
+            if getattr(self, name)[1] > MAX_OBJECTS:
+                raise UserError(f"{name}={list(getattr(self, name))!r}: at most {MAX_OBJECTS} "
+                                "per episode")
+
+    @property
+    def n_pieces(self) -> int:
+        """Straight pieces of the centre line."""
+        return max(1, math.ceil(self.length_m / self.segment_length_m))
+
+    def max_objects_that_fit(self) -> float:
+        """An upper bound on how many objects ``min_separation_m`` apart fit in the placement
+        band (densest disc packing of the band widened by half a separation each side)."""
+        d = self.min_separation_m
+        along = self.length_m - self.end_margin_m - self.start_along_m - self.start_clear_m
+        fit = (along + d) * (2 * self.band_m + d) * 2 / (math.sqrt(3) * d * d)
+        return math.floor(fit) if math.isfinite(fit) else math.inf
+
+
+def check_placement(cfg: LayoutConfig, *, seed: int = 0) -> None:
+    """Raise ``UserError`` unless the largest object counts of ``cfg`` can be placed: the
+    packing bound of :meth:`LayoutConfig.max_objects_that_fit`, then one trial layout with
+    a quarter of the attempt budget (so a real episode, with the full budget, very rarely
+    fails). Bounded work: at most ``PLACEMENT_ATTEMPTS / 4`` draws per object."""
+    n = cfg.litter_count[1] + cfg.obstacle_count[1]
+    fit = cfg.max_objects_that_fit()
+    if n > fit:
+        raise UserError(f"cannot place up to {n} objects (litter_count + obstacle_count) "
+                        f"{cfg.min_separation_m:g} m apart in the placement band: at most {fit} "
+                        "fit; lower the counts or min_separation_m, or widen band_m")
+    rng = np.random.default_rng(seed)
+    _place_objects(cfg, make_centerline(cfg, rng), n, rng,
+                   attempts_per_object=PLACEMENT_ATTEMPTS // 4)
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True, eq=False)
@@ -126,7 +178,7 @@ def make_centerline(cfg: LayoutConfig, rng: np.random.Generator) -> np.ndarray:
     Each piece turns by U(-max_turn, +max_turn) relative to the previous one, the total
     direction staying within +-max_heading of +x.
     """
-    n_pieces = max(1, math.ceil(cfg.length_m / cfg.segment_length_m))
+    n_pieces = cfg.n_pieces
     lengths = np.full(n_pieces, cfg.length_m / n_pieces)
     max_turn, max_heading = np.radians(cfg.max_turn_deg), np.radians(cfg.max_heading_deg)
     headings = np.zeros(n_pieces)
@@ -156,7 +208,8 @@ def point_at(centerline: np.ndarray, along_m, offset_m) -> tuple[np.ndarray, np.
 
 
 def _place_objects(cfg: LayoutConfig, centerline: np.ndarray, n: int,
-                   rng: np.random.Generator) -> np.ndarray:
+                   rng: np.random.Generator,
+                   attempts_per_object: int = PLACEMENT_ATTEMPTS) -> np.ndarray:
     """(n, 2) object centres: uniform along/lateral, rejection for min separation."""
     lo = cfg.start_along_m + cfg.start_clear_m
     hi = cfg.length_m - cfg.end_margin_m
@@ -164,7 +217,7 @@ def _place_objects(cfg: LayoutConfig, centerline: np.ndarray, n: int,
     attempts = 0
     while len(placed) < n:
         attempts += 1
-        if attempts > 200 * max(n, 1):
+        if attempts > attempts_per_object * max(n, 1):
             raise UserError(
                 f"cannot place {n} objects {cfg.min_separation_m} m apart in a "
                 f"{hi - lo:.1f} m x {2 * cfg.band_m} m band: lower the counts or "

@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from scenes.layout import LayoutConfig
+from scenes.layout import LayoutConfig, check_placement
 from modules.errors import UserError
 
 ASSETS_DIR = Path(__file__).resolve().parent.parent / "assets"
@@ -54,6 +54,10 @@ _SCHEMA: dict[str, dict[str, tuple[str | None, str]]] = {
               "heading_deg": ("start_heading_deg", "float")},
     "templates": {kind: (None, "str") for kind in TEMPLATE_KINDS},
 }
+MAX_SEED = 2**32 - 1
+"""Largest layout seed (dm_control's ``RandomState`` takes 32-bit seeds)."""
+MIN_THICKNESS_M = 1e-4
+"""Smallest half thickness (third size value) of the walkway template's segment box."""
 _ALLOWED = {"float": "a number", "int": "an integer >= 0", "str": "a string",
             "range": "[min, max] integers with 0 <= min <= max"}
 
@@ -170,16 +174,27 @@ def validate_template(kind: str, template: Path, where: str = "") -> None:
     if geom_type and (geom.type or "sphere") != geom_type:
         raise UserError(f"{label}: geom {geom_name!r} has type {geom.type!r}; allowed: "
                          f"type=\"{geom_type}\"")
+    if kind == "walkway" and geom.size is not None and len(geom.size) > 2 \
+            and not geom.size[2] >= MIN_THICKNESS_M:
+        raise UserError(f"{label}: geom {geom_name!r} half thickness (third size value) "
+                        f"{geom.size[2]:g} m; allowed: >= {MIN_THICKNESS_M:g} m")
 
 
 def load_spec(spec: str | Path, *, check_templates: bool = True) -> SceneSpec:
     """Read and validate a spec (a TOML path or a preset name); see module docstring."""
     path = resolve_spec_path(spec)
     try:
-        data = tomllib.loads(path.read_text())
+        data = tomllib.loads(path.read_bytes().decode("utf-8"))
     except tomllib.TOMLDecodeError as exc:
         raise UserError(f"{path}: not valid TOML ({exc})") from None
+    except UnicodeDecodeError as exc:
+        raise UserError(f"{path}: not UTF-8 text (byte {exc.start}); a scene spec is a "
+                        "UTF-8 TOML file") from None
+    except OSError as exc:
+        raise UserError(f"{path}: cannot be read ({exc.strerror or exc})") from None
     top, rest = _read_fields(path, data)
+    if top.get("seed", 0) > MAX_SEED:
+        raise UserError(f"{path}: seed = {top['seed']}: must be an integer in 0..{MAX_SEED}")
     try:
         layout = LayoutConfig(**rest["layout"])
     except ValueError as exc:
@@ -189,6 +204,10 @@ def load_spec(spec: str | Path, *, check_templates: bool = True) -> SceneSpec:
                 if field and msg.startswith(f"{field}="):
                     msg = f"[{section}] {key}" + msg[len(field):]
         raise UserError(f"{path}: {msg}") from None
+    try:
+        check_placement(layout)
+    except UserError as exc:
+        raise UserError(f"{path}: [objects] {exc}") from None
     templates = {k: _resolve_template(path, k, v) for k, v in rest["templates"].items()}
     if check_templates:
         for kind, template in templates.items():

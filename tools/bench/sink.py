@@ -89,6 +89,12 @@ def run(args) -> int:
         raise UserError(f"--steps {args.steps}: must be >= 10")
     if min(args.image_every) < 1:
         raise UserError(f"--image-every {args.image_every}: each must be >= 1")
+    if not (8 <= args.width <= 1280 and 8 <= args.height <= 960):
+        raise UserError(f"--width {args.width} --height {args.height}: must be in [8, 1280] "
+                        "x [8, 960]")
+    from tools.experiments import gl  # noqa: PLC0415
+
+    gl.require_rendering()
     from tools.bench.demo import TinyScene, intrinsics, make_scene
 
     rng = np.random.default_rng(0)

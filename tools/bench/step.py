@@ -101,6 +101,14 @@ def run(args: argparse.Namespace) -> int:
     if args.steps < 1 or args.props < 0 or args.width < 1 or args.height < 1:
         raise UserError(f"steps={args.steps}, props={args.props}, width={args.width}, "
                          f"height={args.height}: steps, width, height must be >= 1, props >= 0")
+    if args.props > 400 or args.width > 1280 or args.height > 960:
+        raise UserError(f"props={args.props}, width={args.width}, height={args.height}: at most "
+                        "400 props and 1280 x 960 pixels")
+    if not 0 <= args.seed <= 2**32 - 1:
+        raise UserError(f"seed={args.seed}: must be in 0..{2**32 - 1}")
+    from tools.experiments import gl  # noqa: PLC0415
+
+    gl.require_rendering()
     from avatar.camera import EgoCamera  # noqa: PLC0415
 
     physics, avatar, env = _build(args.scene, args.props, args.seed)

@@ -80,6 +80,14 @@ def run(args) -> int:
     bad = [m for m in modes if m not in ("truth", "privileged", "rendered")]
     if bad or not modes:
         raise UserError(f"--modes {args.modes!r}: choose from truth, privileged, rendered")
+    from scenes.spec import load_spec  # noqa: PLC0415
+    from tools.experiments import gl  # noqa: PLC0415
+
+    if "rendered" in modes:
+        gl.require_rendering()
+    else:
+        gl.without_rendering()
+    load_spec(args.scene)
     results = {m: time_mode(m, args.steps, args.scene) for m in modes}
     base = results[modes[0]]["step_ms"]
     print(f"walter train, scene {args.scene!r}, {args.steps} decision steps per mode "

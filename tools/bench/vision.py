@@ -41,8 +41,8 @@ def _check(args: argparse.Namespace) -> None:
                          "[1, 325], repeats >= 1")
     if not (8 <= args.width <= 1280 and 8 <= args.height <= 960):
         raise UserError(f"width={args.width}, height={args.height}: must be in [8, 1280] x [8, 960]")
-    if args.seed < 0:
-        raise UserError(f"seed={args.seed}: must be >= 0")
+    if not 0 <= args.seed <= 2**32 - 1:
+        raise UserError(f"seed={args.seed}: must be in 0..{2**32 - 1}")
 
 
 def time_frames(args: argparse.Namespace) -> dict[str, list[float]]:
@@ -86,6 +86,11 @@ def time_frames(args: argparse.Namespace) -> dict[str, list[float]]:
 
 def run(args: argparse.Namespace) -> int:
     _check(args)
+    from scenes.spec import load_spec  # noqa: PLC0415
+    from tools.experiments import gl  # noqa: PLC0415
+
+    gl.require_rendering()
+    load_spec(args.preset)
     times = time_frames(args)
     med = {row: 1e3 * statistics.median(t) for row, t in times.items()}
     base = med["render (bare)"]

@@ -8,7 +8,9 @@ from __future__ import annotations
 import argparse
 import ast
 import dataclasses
+import functools
 import inspect
+import re
 import sys
 import textwrap
 import typing
@@ -17,16 +19,30 @@ from typing import Any
 from modules.errors import UserError
 
 
+_NEGATIVE_NUMBER = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$|^-(inf|infinity|nan)$",
+                              re.IGNORECASE)
+"""What argparse should read as a negative number, not an option: also ``-1e-3``, ``-inf``
+(its own pattern only knows ``-1`` and ``-1.5``), so ``--init-low -inf`` reaches the config
+check and gets its one-line message."""
+
+
 class OneLineParser(argparse.ArgumentParser):
-    """An ``ArgumentParser`` whose usage errors are one line on stderr and exit status 2."""
+    """An ``ArgumentParser`` whose usage errors are one line on stderr and exit status 2;
+    values such as ``-1e-3`` and ``-inf`` are read as numbers, not options."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = _NEGATIVE_NUMBER
 
     def error(self, message: str) -> typing.NoReturn:  # noqa: D102
         sys.stderr.write(f"{self.prog}: error: {message}\n")
         sys.exit(2)
 
 
+@functools.lru_cache(maxsize=None)
 def field_docs(cls: type) -> dict[str, str]:
-    """Map each field of dataclass ``cls`` to the docstring written below it."""
+    """Map each field of dataclass ``cls`` to the docstring written below it (cached: it
+    parses the class source, the bulk of building the parser)."""
     docs: dict[str, str] = {}
     for klass in reversed(cls.__mro__):
         if not dataclasses.is_dataclass(klass):

@@ -5,7 +5,7 @@ Prints the tables of ``tools.experiments.compare`` and, with ``--out DIR``, writ
 """
 from __future__ import annotations
 
-from pathlib import Path
+OUTPUTS = ("compare.json", "compare.png")
 
 
 def register(sub) -> None:
@@ -21,6 +21,8 @@ def register(sub) -> None:
                         help="comma-separated run labels (default: the folder names)")
     parser.add_argument("--out", default=None, metavar="DIR",
                         help="also write compare.json and compare.png into DIR")
+    parser.add_argument("--force", action="store_true",
+                        help="replace the outputs in a non-empty --out (refused without it)")
     parser.set_defaults(func=run)
 
 
@@ -28,14 +30,16 @@ def run(args) -> int:
     from tools.experiments import io as wio  # noqa: PLC0415
     from tools.experiments import compare as tc  # noqa: PLC0415
 
-    labels = [s.strip() for s in args.labels.split(",")] if args.labels else None
+    labels = [s.strip() for s in args.labels.split(",")] if args.labels is not None else None
     result = tc.compare(args.runs, window=args.window, labels=labels)
-    print(tc.format_table(result))
-    if args.out:
-        out = wio.prepare_out_dir(Path(args.out))
-        wio.write_json(out / "compare.json", result)
+    if args.out is None:
+        print(tc.format_table(result))
+        return 0
+    with wio.open_run_dir(args.out, force=args.force, outputs=OUTPUTS) as run_dir:
+        print(tc.format_table(result))
+        wio.write_json(run_dir / "compare.json", result)
         from tools.figures.compare import figure  # noqa: PLC0415  (matplotlib when writing)
 
-        figure(result, out / "compare.png")
-        print(f"wrote {out}/: compare.json compare.png")
+        figure(result, run_dir / "compare.png")
+    print(f"wrote {run_dir.path}/: compare.json compare.png")
     return 0

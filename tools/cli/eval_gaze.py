@@ -16,19 +16,31 @@ def register(sub) -> None:
                         help="a walter train run folder whose checkpoint.npz holds the Q tables "
                              "(default: train one with oracle credit first, in OUT/policy)")
     parser.add_argument("--out", default=DEFAULT_OUT, help=f"output folder (default: {DEFAULT_OUT})")
+    parser.add_argument("--force", action="store_true",
+                        help="replace the outputs in a non-empty --out (refused without it)")
     parser.set_defaults(func=run)
+
+
+OUTPUTS = ("gaze.json", "fig3b.png", "fixations.png", "run.rrd")
+"""What eval-gaze writes into --out (and, without --policy, the trained policy/ run)."""
 
 
 def run(args) -> int:
     cfg = dataclass_from_args(EvalGazeConfig, args)
+    from scenes.spec import load_spec  # noqa: PLC0415
+    from tools.experiments import gl  # noqa: PLC0415
     from tools.experiments import io as wio  # noqa: PLC0415
     from tools.experiments.eval_gaze import evaluate, load_policy  # noqa: PLC0415
 
     q = load_policy(args.policy) if args.policy is not None else None
-    out = wio.prepare_out_dir(args.out)
-    summary = evaluate(cfg, out, q=q, policy=args.policy)
+    wio.check_new_run_dir(args.out, force=args.force)
+    gl.require_rendering()   # fixations.png is always rendered
+    load_spec(cfg.scene)
+    outputs = OUTPUTS + (("policy",) if args.policy is None else ())
+    with wio.open_run_dir(args.out, force=args.force, outputs=outputs) as run_dir:
+        summary = evaluate(cfg, run_dir.path, q=q, policy=args.policy)
     print(format_table(summary))
-    print(f"wrote {out}/: gaze.json fig3b.png fixations.png run.rrd")
+    print(f"wrote {run_dir.path}/: gaze.json fig3b.png fixations.png run.rrd")
     return 0
 
 

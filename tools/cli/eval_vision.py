@@ -20,17 +20,31 @@ def register(sub) -> None:
     add_dataclass_args(parser, EvalVisionConfig)
     parser.add_argument("--out", default="runs/eval_vision",
                         help="output folder (default: runs/eval_vision)")
+    parser.add_argument("--force", action="store_true",
+                        help="replace the outputs in a non-empty --out (refused without it)")
     parser.set_defaults(func=run)
 
 
+OUTPUTS = ("vision.json", "errors.png", "frames.png", "run.rrd")
+
+
 def run(args) -> int:
+    cfg = dataclass_from_args(EvalVisionConfig, args)
+    wio.check_new_run_dir(args.out, force=args.force)
     from scenes.spec import load_spec  # noqa: PLC0415
+    from tools.experiments import gl  # noqa: PLC0415
+
+    gl.require_rendering()
+    load_spec(cfg.scene)  # unknown preset / bad spec: UserError before anything is written
+    with wio.open_run_dir(args.out, force=args.force, outputs=OUTPUTS) as run_dir:
+        _run(cfg, run_dir.path)
+    return 0
+
+
+def _run(cfg: EvalVisionConfig, out) -> None:
     from tools.experiments.eval_vision import record, summarise, walk_scenes  # noqa: PLC0415
     from tools.figures import vision as vision_figures  # noqa: PLC0415
 
-    cfg = dataclass_from_args(EvalVisionConfig, args)
-    load_spec(cfg.scene)  # unknown preset / bad spec: UserError before anything is written
-    out = wio.prepare_out_dir(args.out)
     rec, cost, seeds = walk_scenes(cfg)
     report = summarise(cfg, rec, cost, seeds)
     vision_figures.errors_figure(rec, out / "errors.png", title=(
@@ -41,7 +55,6 @@ def run(args) -> int:
     wio.write_json(out / "vision.json", report)
     print(format_table(report))
     print(f"wrote {out / 'vision.json'}, {out / 'errors.png'}, {out / 'frames.png'}, {out / 'run.rrd'}")
-    return 0
 
 
 def _fmt(x, spec: str = ".3f") -> str:

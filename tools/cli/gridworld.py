@@ -1,8 +1,11 @@
 """``walter gridworld``: the paper's Fig. 6 — credit rules compared on the grid world."""
 from __future__ import annotations
 
+import contextlib
 import dataclasses
+import signal
 import sys
+import threading
 import warnings
 from pathlib import Path
 
@@ -13,6 +16,9 @@ import credit
 from tools.cli.args import add_dataclass_args, dataclass_from_args
 from tools.experiments import io as wio
 from tools.experiments.gridworld import GridRunConfig, run_all
+from modules.errors import UserError
+
+OUTPUTS = ("metrics.json", "fig6.png", "run.rrd")
 
 CURVES = ("reward_per_step", "rms_reward_error", "rms_value_error", "rms_value_error_optimal")
 
@@ -24,7 +30,26 @@ def register(sub) -> None:
                     "only the global reward, and writes metrics.json, fig6.png and run.rrd.")
     add_dataclass_args(parser, GridRunConfig)
     parser.add_argument("--out", default="runs/gridworld", help="output folder (default: runs/gridworld)")
+    parser.add_argument("--force", action="store_true",
+                        help="replace the outputs in a non-empty --out (refused without it)")
     parser.set_defaults(func=run)
+
+
+@contextlib.contextmanager
+def _sigterm_as_interrupt():
+    """SIGTERM raises KeyboardInterrupt in the main thread, so the run folder is closed
+    (its temp files removed) as after Ctrl-C; the worker threads are daemons and end with
+    the process."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    def handler(signum, frame):
+        raise KeyboardInterrupt
+    old = signal.signal(signal.SIGTERM, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, old)
 
 
 def run_with_progress(cfg: GridRunConfig, *, show_progress: bool = True) -> dict:
@@ -122,7 +147,14 @@ def write_outputs(cfg: GridRunConfig, results: dict, out: Path) -> dict:
 
 def run(args) -> int:
     cfg = dataclass_from_args(GridRunConfig, args)
-    out = wio.prepare_out_dir(args.out)
+    if cfg.seed < 0:
+        raise UserError(f"seed={cfg.seed!r}: must be an integer >= 0")
+    with wio.open_run_dir(args.out, force=args.force, outputs=OUTPUTS) as run_dir, \
+            _sigterm_as_interrupt():
+        return _run(cfg, run_dir.path)
+
+
+def _run(cfg: GridRunConfig, out: Path) -> int:
     k = cfg.world.n_active
     for name in cfg.learners:
         rule = credit.make_rule(name)

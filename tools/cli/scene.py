@@ -22,6 +22,8 @@ def register(sub) -> None:
                        help="layout seed (default: the spec's seed)")
     build.add_argument("--ego-width", type=int, default=320, help="ego.png width, pixels")
     build.add_argument("--ego-height", type=int, default=240, help="ego.png height, pixels")
+    build.add_argument("--force", action="store_true",
+                       help="replace the outputs in a non-empty --out (refused without it)")
     build.set_defaults(func=run_build)
     presets = scene_sub.add_parser("presets", help="list the shipped scene specs")
     presets.set_defaults(func=run_presets)
@@ -46,16 +48,20 @@ def _png(image) -> bytes:
 
 
 def run_build(args) -> int:
-    from scenes import export  # noqa: PLC0415
-    from scenes.env import make_env  # noqa: PLC0415
-    from scenes.spec import load_spec  # noqa: PLC0415
-    from tools.experiments.io import prepare_out_dir, write_bytes, write_json, write_text  # noqa: PLC0415
+    from scenes.spec import MAX_SEED, load_spec  # noqa: PLC0415
+    from tools.experiments import gl  # noqa: PLC0415
+    from tools.experiments.io import check_new_run_dir, open_run_dir  # noqa: PLC0415
 
-    if args.seed is not None and args.seed < 0:
-        raise UserError(f"--seed {args.seed}: must be an integer >= 0")
+    if args.seed is not None and not 0 <= args.seed <= MAX_SEED:
+        raise UserError(f"--seed {args.seed}: must be an integer in 0..{MAX_SEED}")
     if min(args.ego_width, args.ego_height) < 8 or max(args.ego_width, args.ego_height) > 1280:
         raise UserError(f"--ego-width/--ego-height {args.ego_width}x{args.ego_height}: "
                          "must be in [8, 1280]")
+    check_new_run_dir(args.out, force=args.force)
+    gl.require_rendering()   # before mujoco / dm_control are imported
+    from scenes import export  # noqa: PLC0415
+    from scenes.env import make_env  # noqa: PLC0415
+
     spec = load_spec(args.spec)
     seed = spec.seed if args.seed is None else args.seed
     env = make_env(spec, seed=seed)
@@ -65,7 +71,21 @@ def run_build(args) -> int:
     top = export.render_top(env.physics, layout)
     ego = export.render_ego(env.physics, env.task.avatar, width=args.ego_width,
                             height=args.ego_height)
-    out = prepare_out_dir(args.out)  # everything above is validated and built in memory
+    # everything above is validated and built in memory
+    with open_run_dir(args.out, force=args.force, outputs=SCENE_OUTPUTS + tuple(assets)) as run_dir:
+        _write(run_dir.path, spec, seed, xml, assets, top, ego, layout)
+    env.close()
+    print(f"wrote {Path(args.out) / 'scene.xml'} ({len(layout.litter_xy)} litter, "
+          f"{len(layout.obstacle_xy)} obstacles), top.png, ego.png, layout.json")
+    return 0
+
+
+SCENE_OUTPUTS = ("scene.xml", "top.png", "ego.png", "layout.json")
+
+
+def _write(out: Path, spec, seed: int, xml: str, assets: dict, top, ego, layout) -> None:
+    from tools.experiments.io import write_bytes, write_json, write_text  # noqa: PLC0415
+
     for name, data in assets.items():
         write_bytes(out / name, data)
     write_text(out / "scene.xml", xml)
@@ -77,7 +97,3 @@ def run_build(args) -> int:
         "centerline": layout.centerline.tolist(), "litter_xy": layout.litter_xy.tolist(),
         "obstacle_xy": layout.obstacle_xy.tolist(), "start_xy": layout.start_xy.tolist(),
         "start_heading_rad": layout.start_heading})
-    env.close()
-    print(f"wrote {Path(out) / 'scene.xml'} ({len(layout.litter_xy)} litter, "
-          f"{len(layout.obstacle_xy)} obstacles), top.png, ego.png, layout.json")
-    return 0

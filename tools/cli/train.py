@@ -24,6 +24,9 @@ def register(sub) -> None:
     parser.add_argument("--resume", metavar="DIR", default=None,
                         help="continue the interrupted run in DIR (its config; only --episodes "
                              "may change)")
+    parser.add_argument("--force", action="store_true",
+                        help="start afresh in a non-empty --out, replacing the run there "
+                             "(without it a non-empty --out is refused)")
     parser.set_defaults(func=run)
 
 
@@ -44,12 +47,14 @@ def run(args) -> int:
         cfg = None
         if "episodes" in _given(args):
             cfg = TrainConfig(episodes=args.episodes)  # only its episodes field is used
+        if args.force:
+            raise UserError("--resume with --force: a resumed run keeps its folder; drop --force")
         summary = train(cfg, args.resume, resume=True)
         out = args.resume
     else:
         cfg = dataclass_from_args(TrainConfig, args)
-        out = args.out or DEFAULT_OUT
-        summary = train(cfg, out)
+        out = DEFAULT_OUT if args.out is None else args.out
+        summary = train(cfg, out, force=args.force)
     print(format_table(summary))
     print(f"wrote {out}/: config.json summary.json checkpoint.npz run.rrd fig8.png fig9.png "
           "learning.png" + (" trajectories.parquet" if summary["config"].get("trajectories") else ""))

@@ -38,14 +38,70 @@ _SHORT = {"litter_collected": "litter", "obstacles_hit": "obst. hit",
 
 
 def load_summary(run_dir) -> dict:
-    """summary.json of a run folder; ValueError naming the folder if missing or corrupt."""
-    path = Path(run_dir) / "summary.json"
-    try:
-        summary = json.loads(path.read_text())
-        summary["episodes"], summary["config"]   # noqa: B018 - shape check
-    except (OSError, ValueError, KeyError, TypeError) as exc:
-        raise UserError(f"run {str(run_dir)!r}: no usable summary.json ({exc})") from None
+    """summary.json of a run folder, checked for what compare reads; ``UserError`` naming
+    the folder (and the field) if it is missing, not strict JSON or malformed."""
+    from tools.experiments.io import read_json  # noqa: PLC0415
+
+    where = f"run {str(run_dir)!r}: summary.json"
+    if not (Path(run_dir) / "summary.json").is_file():
+        raise UserError(f"run {str(run_dir)!r}: no summary.json in it (not a walter train run)")
+    summary = read_json(Path(run_dir) / "summary.json", where)
+    _check_summary(summary, where)
     return summary
+
+
+def _number(x, *, none: bool = False) -> bool:
+    if x is None:
+        return none
+    return isinstance(x, (int, float)) and not isinstance(x, bool)
+
+
+def _check_summary(s, where: str) -> None:
+    if not isinstance(s, dict):
+        raise UserError(f"{where}: must hold a JSON object")
+    if not isinstance(s.get("config"), dict):
+        raise UserError(f"{where}: 'config' must be an object")
+    rows = s.get("episodes")
+    if not isinstance(rows, list):
+        raise UserError(f"{where}: 'episodes' must be a list of episode rows")
+    for i, r in enumerate(rows):
+        if not isinstance(r, dict):
+            raise UserError(f"{where}: episodes[{i}] must be an object")
+        active = r.get("active")
+        if not (isinstance(active, list) and all(isinstance(m, str) for m in active)):
+            raise UserError(f"{where}: episodes[{i}].active must be a list of module names")
+        for key, module, _ in TASKS:
+            if key != "obstacle_hit_fraction" and module in active and not _number(r.get(key)):
+                raise UserError(f"{where}: episodes[{i}].{key}={r.get(key)!r}: must be a number")
+        if "obstacles_passed_near" in r and not (
+                _number(r["obstacles_passed_near"]) and _number(r.get("obstacles_hit"))
+                and _number(r.get("obstacle_hit_fraction"), none=True)):
+            raise UserError(f"{where}: episodes[{i}]: obstacles_passed_near, obstacles_hit and "
+                            "obstacle_hit_fraction must be numbers (the fraction may be null)")
+    est = s.get("reward_estimates", {})
+    if not (isinstance(est, dict) and all(isinstance(v, dict) for v in est.values())):
+        raise UserError(f"{where}: 'reward_estimates' must map modules to objects")
+    for m, block in est.items():
+        for key in ("normalised_rms_error_initial", "normalised_rms_error",
+                    "mean_estimate_on_paid", "configured_reward",
+                    "normalised_rms_error_first_checkpoint"):
+            if key in block and not _number(block[key], none=True):
+                raise UserError(f"{where}: reward_estimates.{m}.{key}={block[key]!r}: must be "
+                                "a number or null")
+
+
+def unique_labels(run_dirs) -> list[str]:
+    """One label per run: the folder name, or as many trailing path parts as make it
+    unique (``x/train`` and ``y/train``); the full path when nothing shorter differs."""
+    parts = [Path(r).resolve().parts for r in run_dirs]
+    labels = []
+    for i, p in enumerate(parts):
+        for n in range(1, len(p) + 1):
+            label = "/".join(p[-n:])
+            if sum("/".join(q[-n:]) == label for q in parts) == 1 or n == len(p):
+                break
+        labels.append(label if n < len(p) else str(Path(*p)))
+    return labels
 
 
 def groups(summary: dict, window: int) -> dict[str, list[dict]]:
@@ -82,9 +138,16 @@ def compare(run_dirs, *, window: int = 100, labels=None) -> dict:
     if window < 1:
         raise UserError(f"window={window!r}: must be an integer >= 1")
     run_dirs = list(run_dirs)
-    labels = list(labels) if labels else [Path(r).name for r in run_dirs]
+    resolved = [Path(r).resolve() for r in run_dirs]
+    twice = [str(r) for i, r in enumerate(run_dirs) if resolved[i] in resolved[:i]]
+    if twice:
+        raise UserError(f"run {twice[0]!r}: given twice")
+    labels = list(labels) if labels else unique_labels(run_dirs)
     if len(labels) != len(run_dirs):
-        raise UserError(f"labels={labels!r}: need one label per run ({len(run_dirs)})")
+        raise UserError(f"labels={','.join(labels)!r}: need one label per run ({len(run_dirs)})")
+    repeated = sorted({x for x in labels if labels.count(x) > 1})
+    if repeated or not all(labels):
+        raise UserError(f"labels={','.join(labels)!r}: must be distinct and non-empty")
     out = {}
     for label, run in zip(labels, run_dirs):
         s = load_summary(run)
@@ -96,8 +159,9 @@ def compare(run_dirs, *, window: int = 100, labels=None) -> dict:
     return out
 
 
-def _num(x) -> str:
-    return "–" if x is None else f"{x:.3f}"
+def _num(x, spec: str = ".3f") -> str:
+    """A number for the tables; None (JSON null: no data) and NaN as a dash."""
+    return "–" if x is None or x != x else format(x, spec)
 
 
 def format_table(result: dict) -> str:
@@ -115,11 +179,11 @@ def format_table(result: dict) -> str:
     for label, r in result.items():
         parts = []
         for m, e in r["reward_estimates"].items():
-            first = e.get("normalised_rms_error_first_checkpoint")
-            first = "–" if first is None else f"{first:.3f}"
-            parts.append(f"{m} {e['normalised_rms_error_initial']:.3f} → {first} → "
-                         f"{e['normalised_rms_error']:.3f}; {e['mean_estimate_on_paid']:.2f} "
-                         f"({e['configured_reward']:g})")
+            parts.append(f"{m} {_num(e.get('normalised_rms_error_initial'))} → "
+                         f"{_num(e.get('normalised_rms_error_first_checkpoint'))} → "
+                         f"{_num(e.get('normalised_rms_error'))}; "
+                         f"{_num(e.get('mean_estimate_on_paid'), '.2f')} "
+                         f"({_num(e.get('configured_reward'), 'g')})")
         lines.append(f"{label} [{r['learner']}, {r['perception']}, {r['episodes']} ep.]: "
                      + " | ".join(parts))
     return "\n".join(lines)

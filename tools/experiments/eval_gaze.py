@@ -13,6 +13,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import sys
+import zipfile
 from pathlib import Path
 from typing import Literal
 
@@ -80,6 +81,12 @@ class EvalGazeConfig:
             raise UserError(f"perception={self.perception!r}: must be privileged or rendered")
         if not (math.isfinite(self.tau) and self.tau > 0):
             raise UserError(f"tau={self.tau!r}: must be a finite number > 0")
+        if self.fixation_frames > self.episode_steps:
+            raise UserError(f"fixation_frames={self.fixation_frames!r}: must be <= "
+                            f"episode_steps={self.episode_steps!r} (the views come from one "
+                            "episode)")
+        if max(self.seeds) > 2**32 - 1:
+            raise UserError(f"seeds={self.seeds!r}: must be < 2**32")
 
 
 def load_policy(run_dir) -> np.ndarray:
@@ -90,8 +97,13 @@ def load_policy(run_dir) -> np.ndarray:
     try:
         with np.load(path, allow_pickle=False) as data:
             q = np.array(data["q"], float)
-    except (OSError, KeyError, ValueError) as exc:
-        raise UserError(f"--policy {str(path)!r}: unreadable checkpoint ({exc})") from None
+    except ValueError as exc:
+        why = ("it holds pickled Python objects, which walter never loads"
+               if "allow_pickle" in str(exc) else " ".join(str(exc).split())[:160])
+        raise UserError(f"--policy {str(path)!r}: unreadable checkpoint ({why})") from None
+    except (OSError, KeyError, EOFError, TypeError, zipfile.BadZipFile) as exc:
+        why = " ".join(str(exc).split())[:160] or type(exc).__name__
+        raise UserError(f"--policy {str(path)!r}: unreadable checkpoint ({why})") from None
     if q.shape != (3, 441, 5) or not np.all(np.isfinite(q)):
         raise UserError(f"--policy {str(path)!r}: q has shape {q.shape}, expected finite (3, 441, 5)")
     return q

@@ -13,11 +13,14 @@ Generators need no saving: they are made afresh from the seed and the episode in
 """
 from __future__ import annotations
 
+import dataclasses
 import io
 import json
 import math
+import typing
 import zipfile
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -80,7 +83,7 @@ def save_checkpoint(out: Path, *, config: dict, agent_state: dict, next_episode:
     meta = {"config": config, "next_episode": int(next_episode), "rows": rows,
             "first_checkpoint": first_checkpoint}
     buf = io.BytesIO()
-    np.savez(buf, meta=np.array(json.dumps(meta, allow_nan=True)), **agent_state)
+    np.savez(buf, meta=np.array(wio.dumps(meta)), **agent_state)
     wio.write_bytes(out / CHECKPOINT, buf.getvalue())
 
 
@@ -88,7 +91,7 @@ def load_checkpoint(out: Path, config: dict) -> dict:
     """Read and check ``out/checkpoint.npz`` against ``config`` (the run's config.json).
 
     Returns {"agent_state", "next_episode", "rows", "first_checkpoint"}.
-    Raises a one-line ``ValueError`` when it is missing, corrupt or from another run.
+    Raises a one-line ``UserError`` when it is missing, corrupt or from another run.
     """
     path = out / CHECKPOINT
     if not path.is_file():
@@ -97,10 +100,17 @@ def load_checkpoint(out: Path, config: dict) -> dict:
         with np.load(path, allow_pickle=False) as data:
             arrays = {k: np.array(data[k]) for k in data.files}
         meta = json.loads(str(arrays.pop("meta")))
-        next_episode, rows = int(meta["next_episode"]), list(meta["rows"])
-    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile, TypeError) as exc:
-        msg = " ".join(str(exc).split()) or type(exc).__name__
-        raise UserError(f"{str(path)!r}: corrupt checkpoint ({msg})") from None
+        next_episode, rows = meta["next_episode"], meta["rows"]
+    except ValueError as exc:
+        if "allow_pickle" in str(exc):   # never unpickle a file: it can run code
+            raise UserError(f"{str(path)!r}: corrupt checkpoint (it holds pickled Python "
+                            "objects, which walter never loads)") from None
+        raise UserError(f"{str(path)!r}: corrupt checkpoint ({_msg(exc)})") from None
+    except (OSError, KeyError, EOFError, zipfile.BadZipFile, TypeError) as exc:
+        raise UserError(f"{str(path)!r}: corrupt checkpoint ({_msg(exc)})") from None
+    if not (isinstance(next_episode, int) and next_episode >= 0 and isinstance(rows, list)
+            and all(isinstance(r, dict) and r.get("episode") == i for i, r in enumerate(rows))):
+        raise UserError(f"{str(path)!r}: corrupt checkpoint (next_episode or rows malformed)")
     saved = meta.get("config", {})
     diff = sorted(k for k in set(saved) | set(config)
                   if k not in RESUMABLE_CHANGES and saved.get(k) != config.get(k))
@@ -113,3 +123,73 @@ def load_checkpoint(out: Path, config: dict) -> dict:
                          f"next_episode={next_episode})")
     return {"agent_state": arrays, "next_episode": next_episode, "rows": rows,
             "first_checkpoint": meta.get("first_checkpoint")}
+
+
+def _msg(exc: BaseException) -> str:
+    return " ".join(str(exc).split())[:160] or type(exc).__name__
+
+
+def config_from_json(cls: type, data: Any, where: str):
+    """An instance of the frozen config dataclass ``cls`` from parsed JSON ``data``.
+
+    Every field must be present with its annotated type (int, float, str, bool, a
+    ``Literal``, ``tuple[X, ...]`` from a JSON list, ``Optional``); unknown keys are
+    refused. ``UserError`` names ``where``, the field and the value.
+    """
+    if not isinstance(data, dict):
+        raise UserError(f"{where}: must hold a JSON object of config fields")
+    hints = typing.get_type_hints(cls)
+    fields = [f for f in dataclasses.fields(cls) if f.init]
+    unknown = sorted(set(data) - {f.name for f in fields})
+    if unknown:
+        raise UserError(f"{where}: unknown field {unknown[0]!r}")
+    values = {}
+    for f in fields:
+        if f.name not in data:
+            raise UserError(f"{where}: field {f.name!r} is missing")
+        ok, value = _typed(hints[f.name], data[f.name])
+        if not ok:
+            raise UserError(f"{where}: {f.name}={data[f.name]!r}: wrong type, expected "
+                            f"{_type_name(hints[f.name])}")
+        values[f.name] = value
+    try:
+        return cls(**values)
+    except ValueError as exc:
+        raise UserError(f"{where}: {exc}") from None
+
+
+def _typed(tp, value) -> tuple[bool, Any]:
+    origin, args = typing.get_origin(tp), typing.get_args(tp)
+    if tp is bool:
+        return isinstance(value, bool), value
+    if tp is int:
+        return isinstance(value, int) and not isinstance(value, bool), value
+    if tp is float:
+        ok = isinstance(value, (int, float)) and not isinstance(value, bool)
+        return ok, float(value) if ok else value
+    if tp is str:
+        return isinstance(value, str), value
+    if origin is typing.Literal:
+        return value in args and isinstance(value, type(args[0])), value
+    if origin is tuple:
+        if not isinstance(value, list):
+            return False, value
+        items = [_typed(args[0], v) for v in value]
+        return all(ok for ok, _ in items), tuple(v for _, v in items)
+    if origin is typing.Union and type(None) in args:
+        if value is None:
+            return True, None
+        return _typed(next(a for a in args if a is not type(None)), value)
+    raise TypeError(f"unsupported config field type {tp!r}")
+
+
+def _type_name(tp) -> str:
+    origin, args = typing.get_origin(tp), typing.get_args(tp)
+    if origin is typing.Literal:
+        return "one of " + ", ".join(map(repr, args))
+    if origin is tuple:
+        return f"a list of {_type_name(args[0])}"
+    if origin is typing.Union:
+        return " or ".join("null" if a is type(None) else _type_name(a) for a in args)
+    return {bool: "true or false", int: "an integer", float: "a number",
+            str: "a string"}.get(tp, str(tp))

@@ -7,6 +7,12 @@ perceive → arbitrate → act → global reward G of the ACTIVE modules → cre
 fig8.png, fig9.png, learning.png. ``train(..., resume=True)`` continues from
 checkpoint.npz and ends with exactly the tables of an uninterrupted run.
 
+Before anything is written, the config, the scene spec (templates, object placement) and
+the OpenGL backend (rendered perception) are checked, and a resumed run's config.json and
+checkpoint are read and checked. The run folder is then locked for the run's lifetime
+(``tools.experiments.io.open_run_dir``): a folder that already holds files is refused
+unless resumed or forced, and a second writer fails at once.
+
     from tools.experiments.train import TrainConfig, train
     summary = train(TrainConfig(episodes=20, perception="privileged"), "runs/demo")
 """
@@ -88,6 +94,11 @@ class TrainConfig(AgentConfig):
             raise UserError(f"object_field_deg={self.object_field_deg!r}: must be in (0, 180]")
         if self.policy not in ("softmax", "random"):
             raise UserError(f"policy={self.policy!r}: must be softmax or random")
+        if not all(1 <= c <= len(MODULES) for c in self.active_counts):
+            raise UserError(f"active_counts={self.active_counts!r}: each must be in "
+                            f"1..{len(MODULES)} (an episode needs an active module)")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
+            raise UserError(f"seed={self.seed!r}: must be an integer >= 0")
         self.reward_values
         self.agent
 
@@ -125,21 +136,39 @@ def _sigterm_as_interrupt():
         signal.signal(signal.SIGTERM, old)
 
 
+OUTPUTS = ("config.json", "summary.json", ts.CHECKPOINT, "run.rrd", "fig8.png", "fig9.png",
+           "learning.png", ".recording", "trajectories.parquet")
+"""What a run writes into its folder (``force=True`` removes these first)."""
+
+
 def _config_dict(cfg: TrainConfig) -> dict:
-    return json.loads(json.dumps(dataclasses.asdict(cfg)))
+    return json.loads(wio.dumps(dataclasses.asdict(cfg)))
 
 
 def _resume_config(out: Path, cfg: TrainConfig | None) -> TrainConfig:
     """The run's config from out/config.json; only ``episodes`` may be changed by ``cfg``."""
     path = out / "config.json"
-    try:
-        saved = json.loads(path.read_text())
-        saved_cfg = TrainConfig(**saved)
-    except (OSError, ValueError, TypeError) as exc:
-        raise UserError(f"--resume {str(out)!r}: no usable config.json ({exc})") from None
+    where = f"--resume {str(out)!r}: config.json"
+    if not path.is_file():
+        raise UserError(f"--resume {str(out)!r}: no config.json in it (not a walter train run)")
+    saved_cfg = ts.config_from_json(TrainConfig, wio.read_json(path, where), where)
     if cfg is None:
         return saved_cfg
     return dataclasses.replace(saved_cfg, episodes=cfg.episodes)
+
+
+def check_run_inputs(cfg: TrainConfig) -> None:
+    """Everything a run needs that the config alone cannot show, checked before any file
+    is written: the OpenGL backend (rendered perception; the others ignore MUJOCO_GL),
+    the scene spec, its templates and the placement of its objects (``UserError``)."""
+    from tools.experiments import gl  # noqa: PLC0415
+    from scenes.spec import load_spec  # noqa: PLC0415
+
+    if cfg.perception == "rendered":
+        gl.require_rendering()
+    else:
+        gl.without_rendering()
+    load_spec(cfg.scene)
 
 
 class _Run:
@@ -176,33 +205,54 @@ def summary_dict(run: _Run, *, complete: bool, elapsed_s: float) -> dict:
             "reward_estimates": est, "episodes": run.rows}
 
 
-def train(cfg: TrainConfig | None, out_dir, *, resume: bool = False, show_progress: bool = True,
-          on_step: Callable[[int, int], None] | None = None) -> dict:
+def train(cfg: TrainConfig | None, out_dir, *, resume: bool = False, force: bool = False,
+          show_progress: bool = True, on_step: Callable[[int, int], None] | None = None) -> dict:
     """Run (or with ``resume`` continue) the walkway experiment; returns summary.json's dict.
 
-    ``cfg`` None with ``resume``: continue with the saved config. ``on_step(episode, t)``
-    is called after every decision step (tests use it to interrupt a run). Ctrl-C or
-    SIGTERM write checkpoint.npz (state at the start of the interrupted episode),
-    summary.json and close run.rrd, then re-raise ``KeyboardInterrupt``.
+    ``cfg`` None with ``resume``: continue with the saved config. A new run needs an
+    absent or empty ``out_dir`` unless ``force`` (its earlier outputs are removed). Bad
+    input raises ``UserError`` before anything is written. ``on_step(episode, t)`` is
+    called after every decision step (tests use it to interrupt a run). Ctrl-C or SIGTERM
+    write checkpoint.npz (state at the start of the interrupted episode), summary.json
+    and run.rrd, then re-raise ``KeyboardInterrupt``.
     """
-    out = Path(out_dir)
+    option = "--resume" if resume else "--out"
+    out = wio.check_out_path(out_dir, option=option)
     if resume:
+        if force:
+            raise UserError("--resume with --force: a resumed run keeps its folder; drop --force")
         if not out.is_dir():
-            raise UserError(f"--resume {str(out)!r}: no such run folder")
+            raise UserError(f"--resume {str(out_dir)!r}: no such run folder")
         cfg = _resume_config(out, cfg)
-        saved = ts.load_checkpoint(out, _config_dict(cfg))
+        _restore(cfg, out)   # a read-only check; read again once the folder is locked
     elif cfg is None:
         raise UserError("train: cfg is required unless resume=True")
-    out = wio.prepare_out_dir(out)
-    agent = ModularAgent(cfg.agent, ts.init_generator(cfg.seed))
-    run = _Run(cfg, out, agent)
-    if resume:
-        agent.load_state_dict(saved["agent_state"])
-        run.rows, run.next_episode = saved["rows"], saved["next_episode"]
-        run.first_checkpoint = saved["first_checkpoint"]
-    else:
-        wio.write_json(out / "config.json", run.config)
-    return _loop(run, resume=resume, show_progress=show_progress, on_step=on_step)
+    check_run_inputs(cfg)
+    run_dir = wio.open_run_dir(out, option=option, resume=resume, force=force, outputs=OUTPUTS,
+                               hint=f"pass --resume {str(out_dir)!r} to continue the run in it, ")
+    try:
+        if resume:
+            run = _restore(cfg, run_dir.path)
+        else:
+            run = _Run(cfg, run_dir.path, ModularAgent(cfg.agent, ts.init_generator(cfg.seed)))
+            wio.write_json(run.out / "config.json", run.config)
+            run.checkpoint()   # episode 0: a run killed before its first checkpoint resumes
+        return _loop(run, resume=resume, show_progress=show_progress, on_step=on_step)
+    finally:
+        run_dir.close()
+
+
+def _restore(cfg: TrainConfig, out: Path) -> _Run:
+    """The run in ``out`` as its checkpoint left it (``UserError`` if that cannot be)."""
+    run = _Run(cfg, out, ModularAgent(cfg.agent, ts.init_generator(cfg.seed)))
+    saved = ts.load_checkpoint(out, run.config)
+    try:
+        run.agent.load_state_dict(saved["agent_state"])
+    except ValueError as exc:
+        raise UserError(f"{str(out / ts.CHECKPOINT)!r}: corrupt checkpoint ({exc})") from None
+    run.rows, run.next_episode = saved["rows"], saved["next_episode"]
+    run.first_checkpoint = saved["first_checkpoint"]
+    return run
 
 
 def episode_setup(cfg: TrainConfig, agent: ModularAgent, episode: int) -> EpisodeSetup:
@@ -236,7 +286,7 @@ def _loop(run: _Run, *, resume: bool, show_progress: bool, on_step) -> dict:
     cfg, agent, start = run.cfg, run.agent, time.perf_counter()
     bar = tqdm(total=cfg.episodes, initial=run.next_episode, desc="train", unit="ep",
                disable=not show_progress, file=sys.stderr, dynamic_ncols=True)
-    sink = open_sink(run.out, run.config, resume=resume)
+    sink = open_sink(run.out, run.config, rows=run.rows)
     writer = train_writer(run.out, cfg, run.config, resume=resume) if cfg.trajectories else None
 
     def step_hook(record) -> None:

@@ -6,10 +6,13 @@ timelines ``step`` (decision step, sequence), ``episode`` (sequence) and ``sim_t
 (simulated seconds, duration). Every sink owns its own ``rr.RecordingStream`` (never the
 global one), so several recordings can be written from one process.
 
-The recording is written to a temporary file beside ``path`` and renamed onto ``path``
-when the sink closes — also when the ``with`` block ends by an exception or Ctrl-C, and
-at interpreter exit — after a flush and a disconnect, so the file footer is written and
-the recording stays readable.
+The recording is written to a temporary file beside ``path`` (``.NAME.XXXX.tmp``) and
+renamed onto ``path`` when the sink closes — also when the ``with`` block ends by an
+exception or Ctrl-C, and at interpreter exit — after a flush and a disconnect, so the file
+footer is written and the recording stays readable. :meth:`RerunSink.discard` instead
+drops the temporary file and leaves ``path`` untouched. A process killed by SIGKILL leaves
+its temporary file behind (run folders remove such files when next opened,
+``tools.experiments.io.open_run_dir``).
 
     with RerunSink(run_dir / "run.rrd", image_every=5) as sink:
         sink.log_config(dataclasses.asdict(cfg))
@@ -220,6 +223,16 @@ class RerunSink(WorldLogging, AgentLogging):
     def close(self) -> None:
         """Flush, write the footer and rename the file onto ``path``; idempotent."""
         self._finalizer()
+
+    def discard(self) -> None:
+        """Stop recording and delete the temporary file, leaving ``path`` as it was (an
+        earlier file there stays intact); idempotent, and a no-op after :meth:`close`."""
+        if self._finalizer.detach() is None:
+            return
+        try:
+            self.rec.disconnect()
+        finally:
+            self._tmp.unlink(missing_ok=True)
 
     def flush(self) -> None:
         """Push everything logged so far to the (temporary) file."""

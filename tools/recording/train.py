@@ -1,17 +1,29 @@
 """Rerun logging of ``walter train`` through ``tools.recording.sink.RerunSink``.
 
-Every episode's metrics go to ``episode/<metric>`` on the ``episode`` timeline. Step
-data (scene, avatar, gaze ray, egocentric image, modules, action, rewards) is logged
-only for the episodes ``records(e)`` selects (``record_every``: episode 0 and every
-k-th), to keep paper-scale recordings small. The ``step`` timeline counts
-decision steps over the whole run (episode * episode_steps + t).
+Step data (scene, avatar, gaze ray, egocentric image, modules, action, rewards) is logged
+only for the episodes ``records(e)`` selects (``record_every``: episode 0 and every k-th),
+to keep paper-scale recordings small. The ``step`` timeline counts decision steps over
+the whole run (episode * episode_steps + t). Every episode's metrics (the summary.json
+row) are on ``episode/<metric>`` over the ``episode`` timeline.
 
-On resume the earlier recording is copied into the new ``run.rrd`` first, so the file
-holds the whole run.
+Recordings are never lost (README "What is guaranteed"):
+
+* each recorded episode is written to its own file ``.recording/episode-NNNNNN.rrd`` in
+  the run folder, through a temp file that is renamed only once the episode is complete
+  (an interrupted episode's partial steps are dropped with its temp file);
+* when the sink closes (end of run, Ctrl-C, SIGTERM, an error) ``run.rrd`` is rebuilt in a
+  temp file from the previous ``run.rrd`` (its step data before the first new episode),
+  the episode files and the episode metrics of the rows, and renamed onto ``run.rrd``;
+  only then are the episode files removed. Until that rename the earlier ``run.rrd``
+  stays as it was.
+* after ``kill -9`` the episode files of the episodes the checkpoint holds stay (the
+  others are replayed by ``--resume`` and removed), so the next ``--resume`` recovers every
+  recorded episode.
 """
 from __future__ import annotations
 
-import os
+import contextlib
+import re
 import warnings
 from pathlib import Path
 
@@ -19,59 +31,75 @@ import numpy as np
 
 from modules.constants import MODULES
 
-
-def open_sink(out: Path, config: dict, *, resume: bool):
-    """A ``TrainSink`` writing ``out/run.rrd``."""
-    from tools.recording.sink import RerunSink  # noqa: PLC0415
-
-    path = out / "run.rrd"
-    previous = None
-    if resume and path.is_file():
-        previous = out / ".run.previous.rrd"
-        os.replace(path, previous)
-    sink = RerunSink(path, application_id="walter_train",
-                     recording_id=f"walter-train-seed{config['seed']}",
-                     image_every=config["image_every"])
-    if previous is not None:
-        _copy_previous(sink, previous)
-    else:
-        sink.log_config(config)
-    return TrainSink(sink, config)
+SEGMENTS = ".recording"
+"""Hidden folder of a run holding the episode files not yet merged into run.rrd."""
+APPLICATION_ID = "walter_train"
+_SEGMENT = re.compile(r"^episode-(\d{6,})\.rrd$")
 
 
-def _copy_previous(sink, previous: Path) -> None:
-    import rerun as rr  # noqa: PLC0415 (tools/ may import rerun)
+def segment_path(out: Path, episode: int) -> Path:
+    return out / SEGMENTS / f"episode-{episode:06d}.rrd"
 
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            rr.send_chunks(rr.chunk.RrdReader(previous).stream(), recording=sink.rec)
-        sink.flush()
-    except Exception as exc:  # noqa: BLE001 — keep the old file rather than fail the run
-        keep = previous.with_name("run.before-resume.rrd")
-        os.replace(previous, keep)
-        warnings.warn(f"could not copy {previous.name} into run.rrd ({exc}); kept as {keep.name}")
-        return
-    previous.unlink()
+
+def segments(out: Path) -> dict[int, Path]:
+    """{episode: file} of the complete episode files in ``out/.recording``."""
+    folder = out / SEGMENTS
+    found = {}
+    if folder.is_dir():
+        for p in folder.iterdir():
+            m = _SEGMENT.match(p.name)
+            if m and p.is_file():
+                found[int(m.group(1))] = p
+    return dict(sorted(found.items()))
+
+
+def open_sink(out: Path, config: dict, *, rows: list[dict] = ()) -> "TrainSink":
+    """A ``TrainSink`` for the run in ``out`` whose first ``len(rows)`` episodes are done.
+
+    Call it while holding the run folder's lock: it removes temp files of a killed writer
+    in ``out/.recording`` and the episode files of episodes at or after ``len(rows)``
+    (they are replayed).
+    """
+    folder = out / SEGMENTS
+    folder.mkdir(exist_ok=True)
+    for p in folder.glob(".*.tmp"):
+        p.unlink()
+    for episode, path in segments(out).items():
+        if episode >= len(rows):
+            path.unlink()
+    return TrainSink(out, config, rows)
 
 
 class TrainSink:
     """Adapter from the episode loop (``tools.experiments.episode``) to ``RerunSink``:
-    ``begin_episode(EpisodeStart)``, ``log_step(StepRecord)``, ``log_episode_row``."""
+    ``records(episode)``, ``begin_episode(EpisodeStart)``, ``log_step(StepRecord)``,
+    ``log_episode_row(episode, row)`` once an episode is complete, ``close()``."""
 
-    def __init__(self, sink, config: dict) -> None:
-        self.sink = sink
+    def __init__(self, out: Path, config: dict, rows: list[dict] = ()) -> None:
+        self.out, self.config = Path(out), config
+        self.rows = list(rows)
         self.every = int(config["record_every"])
         self.steps = int(config["episode_steps"])
         self.step_s = 0.3
+        self.sink = None        # the open episode file's RerunSink
+        self._episode: int | None = None
+        self._closed = False
 
     def records(self, episode: int) -> bool:
         return self.every > 0 and episode % self.every == 0
 
-    def close(self) -> None:
-        self.sink.close()
+    @property
+    def recording_id(self) -> str:
+        return f"walter-train-seed{self.config['seed']}"
 
     def begin_episode(self, start) -> None:
+        from tools.recording.sink import RerunSink  # noqa: PLC0415
+
+        self._drop_open_episode()
+        self.sink = RerunSink(segment_path(self.out, start.episode),
+                              application_id=APPLICATION_ID, recording_id=self.recording_id,
+                              image_every=self.config["image_every"], blueprint=None)
+        self._episode = start.episode
         sink, layout = self.sink, start.layout
         self.step_s, self._parents = start.step_s, start.skeleton_parents
         sink.set_time(step=start.step, episode=start.episode, sim_time_s=start.step * self.step_s)
@@ -110,12 +138,120 @@ class TrainSink:
                                  state_index=s, q_values=record.q_tables[m][s], r_hat=r_hat)
 
     def log_episode_row(self, episode: int, row: dict) -> None:
-        flat = {k: float(v) for k, v in row.items()
-                if isinstance(v, (int, float)) and not isinstance(v, bool) and k != "episode"}
-        for group in ("normalised_rms_error", "mean_estimate_on_paid", "fixation_shares"):
-            for m, v in row.get(group, {}).items():
-                if v is not None and np.isfinite(v):
-                    flat[f"{group}/{m}"] = float(v)
-        for m in MODULES:
-            flat[f"active/{m}"] = float(m in row["active"])
-        self.sink.log_episode(episode, flat)
+        """Episode ``episode`` is complete: keep its row, commit its episode file."""
+        self.rows.append(row)
+        if self.sink is not None and self._episode == episode:
+            self.sink.close()
+            self.sink, self._episode = None, None
+
+    def _drop_open_episode(self) -> None:
+        if self.sink is not None:
+            self.sink.discard()
+            self.sink, self._episode = None, None
+
+    def close(self) -> None:
+        """Drop an unfinished episode and rebuild ``run.rrd`` (see module docstring)."""
+        if self._closed:
+            return
+        self._drop_open_episode()
+        merge_run(self.out, self.config, self.rows, recording_id=self.recording_id)
+        self._closed = True
+
+
+def episode_metrics(row: dict) -> dict[str, float]:
+    """The numbers of a summary row logged on ``episode/<metric>`` (finite values only)."""
+    flat = {k: float(v) for k, v in row.items()
+            if isinstance(v, (int, float)) and not isinstance(v, bool) and k != "episode"
+            and np.isfinite(v)}
+    for group in ("normalised_rms_error", "mean_estimate_on_paid", "fixation_shares"):
+        for m, v in (row.get(group) or {}).items():
+            if isinstance(v, (int, float)) and np.isfinite(v):
+                flat[f"{group}/{m}"] = float(v)
+    for m in MODULES:
+        flat[f"active/{m}"] = float(m in row["active"])
+    return flat
+
+
+def merge_run(out: Path, config: dict, rows: list[dict], *, recording_id: str) -> None:
+    """Rebuild ``out/run.rrd`` from the earlier run.rrd, the episode files and ``rows``
+    (atomically; the episode files are removed afterwards). See the module docstring."""
+    from tools.recording.sink import RerunSink  # noqa: PLC0415
+
+    path, done = out / "run.rrd", len(rows)
+    parts = {e: p for e, p in segments(out).items() if e < done}
+    cutoff = min([done, *parts])
+    merged = RerunSink(path, application_id=APPLICATION_ID, recording_id=recording_id,
+                       image_every=config["image_every"])
+    try:
+        merged.log_config(config)
+        seen_static: set[str] = set()
+        if path.is_file():
+            _send(merged, _earlier_chunks(path, cutoff), seen_static)
+        for part in parts.values():
+            _send(merged, _chunks(part), seen_static)
+        _log_metrics(merged, rows)
+    except BaseException:
+        merged.discard()
+        raise
+    merged.close()
+    for part in parts.values():
+        part.unlink()
+    with contextlib.suppress(OSError):   # only if empty
+        (out / SEGMENTS).rmdir()
+
+
+def _chunks(path: Path):
+    import rerun as rr  # noqa: PLC0415 (tools/recording may import rerun)
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")   # files without a footer are read all the same
+        return rr.chunk.RrdReader(path).stream().to_chunks()
+
+
+def _earlier_chunks(path: Path, cutoff: int):
+    """Chunks of the earlier run.rrd to keep: step data of episodes before ``cutoff``
+    (config and episode metrics are logged afresh)."""
+    import pyarrow.compute as pc  # noqa: PLC0415
+    import rerun as rr  # noqa: PLC0415
+
+    for chunk in _chunks(path):
+        entity = chunk.entity_path
+        if entity == "/config" or entity.startswith("/episode/"):
+            continue
+        if chunk.is_static or "episode" not in chunk.timeline_names:
+            yield chunk
+            continue
+        batch = chunk.to_record_batch()
+        episodes = batch.column("episode")
+        if pc.max(episodes).as_py() is not None and pc.max(episodes).as_py() < cutoff:
+            yield chunk
+            continue
+        batch = batch.filter(pc.less(episodes, cutoff))
+        if batch.num_rows:
+            yield from rr.chunk.Chunk.from_record_batch(batch, entity_path=entity)
+
+
+def _send(sink, chunks, seen_static: set[str]) -> None:
+    """Send ``chunks`` into ``sink``; static chunks only for entities not seen yet (each
+    episode file repeats the constant styles)."""
+    keep = []
+    for chunk in chunks:
+        if chunk.is_static:
+            if chunk.entity_path in seen_static:
+                continue
+            seen_static.add(chunk.entity_path)
+        keep.append(chunk)
+    if keep:
+        sink.rec.send_chunks(keep)
+
+
+def _log_metrics(sink, rows: list[dict]) -> None:
+    """``episode/<metric>`` of every row, one column batch per metric."""
+    series: dict[str, tuple[list[int], list[float]]] = {}
+    for e, row in enumerate(rows):
+        for name, value in episode_metrics(row).items():
+            idx, vals = series.setdefault(name, ([], []))
+            idx.append(e)
+            vals.append(value)
+    for name, (idx, vals) in series.items():
+        sink.log_curves("episode", "episode", np.asarray(idx), {name: np.asarray(vals)})
