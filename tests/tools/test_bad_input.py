@@ -134,6 +134,9 @@ RUNS = {   # name -> (mutation of a finished tiny run, needle)
     "checkpoint_rows_mismatch": (_checkpoint_arrays(meta=_meta(next_episode=7)), "corrupt"),
     "checkpoint_meta_not_json": (_checkpoint_arrays(meta=np.array("x")), "corrupt"),
     "checkpoint_meta_rows_not_list": (_checkpoint_arrays(meta=_meta(rows=3)), "corrupt"),
+    "recording_garbage": (_write("run.rrd", b"RRF2 garbage"), "run.rrd"),
+    "recording_truncated": (lambda run: (run / "run.rrd").write_bytes(
+        (run / "run.rrd").read_bytes()[:5000]), "run.rrd"),
 }
 
 
@@ -251,6 +254,11 @@ CASES: list[tuple[str, list[str], str]] = [
     ("train out under a file", ["train", *TINY, "--out", "{file}/sub"], "--out"),
     ("train out locked", ["train", *TINY, "--force", "--out", "{locked}"], "in use"),      # 12
     ("train out finished run", ["train", *TINY, "--out", R % "good"], "--resume"),
+    ("train force keeps run on bad scene", ["train", *TINY, "--force", "--scene",
+                                            S % "missing_template", "--out", R % "good"],
+     "nope.xml"),                                                                              # 12
+    ("train force keeps run on bad option", ["train", *TINY, "--force", "--seed", "-2",
+                                             "--out", R % "good"], "seed"),
     # --- train: resume ------------------------------------------------------------------
     ("resume no folder", ["train", "--resume", "{out}"], "no such run folder"),
     ("resume empty folder", ["train", "--resume", "{full}"], "no config.json"),

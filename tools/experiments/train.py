@@ -137,7 +137,7 @@ def _sigterm_as_interrupt():
 
 
 OUTPUTS = ("config.json", "summary.json", ts.CHECKPOINT, "run.rrd", "fig8.png", "fig9.png",
-           "learning.png", ".recording", "trajectories.parquet")
+           "learning.png", ".recording", "run.before-resume.rrd", "trajectories.parquet")
 """What a run writes into its folder (``force=True`` removes these first)."""
 
 
@@ -225,6 +225,9 @@ def train(cfg: TrainConfig | None, out_dir, *, resume: bool = False, force: bool
             raise UserError(f"--resume {str(out_dir)!r}: no such run folder")
         cfg = _resume_config(out, cfg)
         _restore(cfg, out)   # a read-only check; read again once the folder is locked
+        from tools.recording.train import check_recording  # noqa: PLC0415
+
+        check_recording(out)
     elif cfg is None:
         raise UserError("train: cfg is required unless resume=True")
     check_run_inputs(cfg)

@@ -261,7 +261,10 @@ class RerunSink(WorldLogging, AgentLogging):
     # --- generic data ---------------------------------------------------------------
     def log_config(self, config: Mapping[str, Any] | Any, entity_path: str = "config") -> None:
         """Log the whole run config (a dict or dataclass) once, as a static JSON document."""
-        text = json.dumps(_to_jsonable(config), indent=2, sort_keys=True, default=str)
+        from tools.experiments.io import jsonable  # noqa: PLC0415  (strict: NaN as null)
+
+        text = json.dumps(jsonable(_to_jsonable(config)), indent=2, sort_keys=True,
+                          default=str, allow_nan=False)
         self.rec.log(entity_path, rr.TextDocument(f"```json\n{text}\n```",
                                                   media_type=rr.MediaType.MARKDOWN), static=True)
 

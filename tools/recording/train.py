@@ -53,6 +53,29 @@ def segments(out: Path) -> dict[int, Path]:
     return dict(sorted(found.items()))
 
 
+def check_recording(out: Path) -> None:
+    """``UserError`` unless ``out/run.rrd`` (if any) is a readable recording: resuming must
+    not fail at its end, when the earlier recording is merged (a read-only check)."""
+    import rerun as rr  # noqa: PLC0415
+
+    from modules.errors import UserError  # noqa: PLC0415
+
+    path = out / "run.rrd"
+    if not path.exists():
+        return
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            readable = bool(rr.chunk.RrdReader(path).recordings())
+    except (RuntimeError, OSError, ValueError) as exc:
+        readable, why = False, " ".join(str(exc).split())[:120]
+    else:
+        why = "holds no recording"
+    if not readable:
+        raise UserError(f"--resume {str(out)!r}: run.rrd is not a readable Rerun recording "
+                        f"({why}); move it away to resume without the episodes it holds")
+
+
 def open_sink(out: Path, config: dict, *, rows: list[dict] = ()) -> "TrainSink":
     """A ``TrainSink`` for the run in ``out`` whose first ``len(rows)`` episodes are done.
 
@@ -186,7 +209,14 @@ def merge_run(out: Path, config: dict, rows: list[dict], *, recording_id: str) -
         merged.log_config(config)
         seen_static: set[str] = set()
         if path.is_file():
-            _send(merged, _earlier_chunks(path, cutoff), seen_static)
+            try:
+                earlier = list(_earlier_chunks(path, cutoff))
+            except (RuntimeError, OSError) as exc:   # unreadable: keep it, never drop it
+                keep = _aside(path)
+                warnings.warn(f"{path} is not readable ({exc}); kept as {keep.name}, the new "
+                              "run.rrd holds the episodes recorded since")
+                earlier = []
+            _send(merged, earlier, seen_static)
         for part in parts.values():
             _send(merged, _chunks(part), seen_static)
         _log_metrics(merged, rows)
@@ -198,6 +228,16 @@ def merge_run(out: Path, config: dict, rows: list[dict], *, recording_id: str) -
         part.unlink()
     with contextlib.suppress(OSError):   # only if empty
         (out / SEGMENTS).rmdir()
+
+
+def _aside(path: Path) -> Path:
+    """Rename ``path`` to a free ``run.before-resume[.N].rrd`` beside it."""
+    for n in range(1000):
+        keep = path.with_name("run.before-resume" + (f".{n}" if n else "") + ".rrd")
+        if not keep.exists():
+            path.rename(keep)
+            return keep
+    raise FileExistsError(f"{path}: no free name to keep it under")
 
 
 def _chunks(path: Path):
