@@ -16,7 +16,8 @@ PURE = ["credit", "modules.constants", "modules.frames", "modules.errors", "modu
         "modules.perception", "scenes.layout", "scenes.gridworld", "tools.experiments.gridworld",
         "modules.irl", "modules.irl.kinematics", "modules.irl.model", "modules.irl.dp",
         "modules.irl.likelihood", "modules.irl.fit", "tools.experiments.irl",
-        "tools.experiments.trajectories", "tools.experiments.gridworld_jit"]
+        "tools.experiments.trajectories", "tools.experiments.gridworld_jit", "scenes.spec",
+        "tools.experiments.io", "tools.experiments.gl"]
 
 
 def _loaded_after(code: str) -> list[str]:

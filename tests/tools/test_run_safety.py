@@ -276,15 +276,6 @@ def test_mujoco_gl_one_line_for_rendering_commands_ignored_by_the_others(tmp_pat
             assert "Traceback" not in err, (key, err)
 
 
-def test_commands_import_no_mujoco_until_they_render():
-    code = ("import sys; from tools.cli.main import build_parser; build_parser(); "
-            "bad = {'mujoco', 'dm_control', 'rerun'} & set(sys.modules); "
-            "assert not bad, bad")
-    res = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True,
-                         env={**os.environ, "PYTHONPATH": str(ROOT)})
-    assert res.returncode == 0, res.stderr
-
-
 def test_json_outputs_are_strict(tmp_path, capsys):
     def strict(path):
         return json.loads(path.read_text(), parse_constant=lambda c: pytest.fail(f"{path}: {c}"))

@@ -90,7 +90,7 @@ def run(args: argparse.Namespace) -> int:
     from tools.experiments import gl  # noqa: PLC0415
 
     gl.require_rendering()
-    load_spec(args.preset)
+    load_spec(args.scene)
     times = time_frames(args)
     med = {row: 1e3 * statistics.median(t) for row, t in times.items()}
     base = med["render (bare)"]
