@@ -11,7 +11,6 @@ and a corrupt recording, ``{locked}`` a folder another writer holds, ``{port}`` 
 """
 from __future__ import annotations
 
-import hashlib
 import io
 import json
 import shutil
@@ -512,10 +511,13 @@ def fixtures(tmp_path_factory):
 
 
 def _snapshot(root: Path) -> dict:
-    """Every file and folder under ``root``: content hashes (files) or None (folders)."""
-    return {str(p.relative_to(root)): (hashlib.sha1(p.read_bytes()).hexdigest()
-                                       if p.is_file() else None)
-            for p in sorted(root.rglob("*"))}
+    """Every file and folder under ``root`` with its inode, size and mtime (an atomic
+    replace changes the inode, a write in place the mtime)."""
+    out = {}
+    for p in sorted(root.rglob("*")):
+        st = p.lstat()
+        out[str(p.relative_to(root))] = (st.st_ino, st.st_size, st.st_mtime_ns)
+    return out
 
 
 def _expand(argv, paths, out):

@@ -168,15 +168,18 @@ def test_second_writer_fails_at_once_and_the_first_is_unharmed(tmp_path, capsys)
         if proc.poll() is None:
             proc.kill()
     done = json.loads((run / "summary.json").read_text())["episodes_done"]
-    summary = train(TrainConfig(episodes=done + 1), run, resume=True, show_progress=False)
-    assert summary["complete"] and summary["config"]["seed"] == 3
-    assert len(read_rrd(run / "run.rrd").scalars("/episode/return_G", "episode")[0]) == done + 1
+    with np.load(run / "checkpoint.npz") as d:        # one run's state, resumable
+        meta = json.loads(str(d["meta"]))
+    # SIGTERM between two episodes leaves the checkpoint of the last checkpoint_every
+    assert done - 2 <= meta["next_episode"] <= done and meta["config"]["seed"] == 3
+    assert len(read_rrd(run / "run.rrd").scalars("/episode/return_G", "episode")[0]) == done
+    wio.open_run_dir(run, resume=True).close()        # the lock went with the process
 
 
 def test_two_fresh_writers_at_once_one_wins_the_folder_stays_whole(tmp_path):
     run = tmp_path / "run"
-    procs = [_walter("train", *ARGS, "--episodes", "2", "--seed", str(s), "--out", run,
-                     capture=True) for s in (1, 2)]
+    procs = [_walter("train", *ARGS, "--episodes", "2", "--episode-steps", "10", "--seed",
+                     str(s), "--out", run, capture=True) for s in (1, 2)]
     results = [(p.wait(timeout=600), p.communicate()[1]) for p in procs]
     codes = sorted(code for code, _ in results)
     assert codes == [0, 2], results
@@ -188,9 +191,9 @@ def test_two_fresh_writers_at_once_one_wins_the_folder_stays_whole(tmp_path):
     assert _summary(run)["config"]["seed"] == winner_seed
 
 
-def test_force_replaces_a_run_and_a_failing_force_changes_nothing(tmp_path, capsys):
+def test_force_replaces_a_run_and_a_failing_force_changes_nothing(reference, tmp_path, capsys):
     run = tmp_path / "run"
-    train(TrainConfig(episodes=2, **{**CFG, "episode_steps": 10}), run, show_progress=False)
+    shutil.copytree(reference, run)
     (run / ".recording").mkdir()
     (run / ".recording" / "episode-000007.rrd").write_bytes(b"stale")
     before = {p.name: p.read_bytes() for p in run.iterdir() if p.is_file()}
@@ -276,7 +279,7 @@ def test_mujoco_gl_one_line_for_rendering_commands_ignored_by_the_others(tmp_pat
             assert "Traceback" not in err, (key, err)
 
 
-def test_json_outputs_are_strict(tmp_path, capsys):
+def test_json_outputs_are_strict(reference, tmp_path, capsys):
     def strict(path):
         return json.loads(path.read_text(), parse_constant=lambda c: pytest.fail(f"{path}: {c}"))
     wio.write_json(tmp_path / "x.json", {"nan": float("nan"), "inf": -np.inf, 1: np.float32(2),
@@ -290,10 +293,8 @@ def test_json_outputs_are_strict(tmp_path, capsys):
     capsys.readouterr()
     metrics = strict(gw / "metrics.json")
     assert metrics["final"]["oracle"]["reward_per_step"]["ci95"] is None
-    run = tmp_path / "run"
-    train(TrainConfig(episodes=1, **{**CFG, "episode_steps": 5}), run, show_progress=False)
     for name in ("config.json", "summary.json"):
-        strict(run / name)
+        strict(reference / name)
 
 
 def test_compare_keys_runs_with_the_same_name_apart(tmp_path, capsys):

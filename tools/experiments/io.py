@@ -238,21 +238,3 @@ def remove_stale_temp_files(folder: Path) -> list[str]:
             p.unlink()
             gone.append(p.name)
     return gone
-
-
-def prepare_out_dir(out: str | os.PathLike) -> Path:
-    """Check that ``out`` is (or can be made) a writable folder, creating it (no lock,
-    no protection of existing files; run folders use :func:`open_run_dir`)."""
-    out = check_out_path(out)
-    created = not out.exists()
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        fd, probe = tempfile.mkstemp(dir=out, prefix=".probe.")
-        os.close(fd)
-        os.unlink(probe)
-    except OSError as exc:
-        if created and out.exists():
-            with contextlib.suppress(OSError):
-                out.rmdir()
-        raise UserError(f"--out {str(out)!r}: not writable ({exc.strerror or exc})") from None
-    return out

@@ -121,6 +121,8 @@ class Recording:
         (n, k) when each row holds k series (e.g. the 5 Q-values)."""
         times, rows = self.values(entity_path, "Scalars:scalars", timeline)
         keep = [i for i, r in enumerate(rows) if r is not None and r.size]
+        if not keep:
+            return times[:0], np.zeros(0)
         values = np.array([rows[i].ravel() for i in keep], dtype=np.float64).reshape(len(keep), -1)
         return times[keep], values[:, 0] if values.shape[1] == 1 else values
 

@@ -76,8 +76,10 @@ def check_recording(out: Path) -> None:
                         f"({why}); move it away to resume without the episodes it holds")
 
 
-def open_sink(out: Path, config: dict, *, rows: list[dict] = ()) -> "TrainSink":
-    """A ``TrainSink`` for the run in ``out`` whose first ``len(rows)`` episodes are done.
+def open_sink(out: Path, config: dict, *, rows: list[dict]) -> "TrainSink":
+    """A ``TrainSink`` for the run in ``out`` whose first ``len(rows)`` episodes are done;
+    ``rows`` is the run's own list of summary rows, which the caller keeps appending (the
+    recording's episode metrics are made from it when the sink closes).
 
     Call it while holding the run folder's lock: it removes temp files of a killed writer
     in ``out/.recording`` and the episode files of episodes at or after ``len(rows)``
@@ -96,11 +98,12 @@ def open_sink(out: Path, config: dict, *, rows: list[dict] = ()) -> "TrainSink":
 class TrainSink:
     """Adapter from the episode loop (``tools.experiments.episode``) to ``RerunSink``:
     ``records(episode)``, ``begin_episode(EpisodeStart)``, ``log_step(StepRecord)``,
-    ``log_episode_row(episode, row)`` once an episode is complete, ``close()``."""
+    ``log_episode_row(episode, row)`` once an episode is complete, ``close()``. ``rows`` is
+    the run's list of summary rows (shared, not copied: the caller appends to it)."""
 
-    def __init__(self, out: Path, config: dict, rows: list[dict] = ()) -> None:
+    def __init__(self, out: Path, config: dict, rows: list[dict]) -> None:
         self.out, self.config = Path(out), config
-        self.rows = list(rows)
+        self.rows = rows
         self.every = int(config["record_every"])
         self.steps = int(config["episode_steps"])
         self.step_s = 0.3
@@ -161,8 +164,9 @@ class TrainSink:
                                  state_index=s, q_values=record.q_tables[m][s], r_hat=r_hat)
 
     def log_episode_row(self, episode: int, row: dict) -> None:
-        """Episode ``episode`` is complete: keep its row, commit its episode file."""
-        self.rows.append(row)
+        """Episode ``episode`` is complete: commit its episode file (its metrics come from
+        the run's rows when the sink closes)."""
+        del row
         if self.sink is not None and self._episode == episode:
             self.sink.close()
             self.sink, self._episode = None, None
@@ -224,7 +228,7 @@ def merge_run(out: Path, config: dict, rows: list[dict], *, recording_id: str) -
         merged.discard()
         raise
     merged.close()
-    for part in parts.values():
+    for part in segments(out).values():   # merged, or beyond the rows (replayed on resume)
         part.unlink()
     with contextlib.suppress(OSError):   # only if empty
         (out / SEGMENTS).rmdir()
