@@ -238,3 +238,22 @@ def remove_stale_temp_files(folder: Path) -> list[str]:
             p.unlink()
             gone.append(p.name)
     return gone
+
+
+def prepare_out_dir(out: str | os.PathLike) -> Path:
+    """Check that ``out`` is (or can be made) a writable folder, creating it — with no lock
+    and no protection of the files in it. Run folders are opened with :func:`open_run_dir`;
+    sweep, irl and bench gridworld still use this one."""
+    out = check_out_path(out)
+    created = not out.exists()
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        fd, probe = tempfile.mkstemp(dir=out, prefix=".probe.")
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as exc:
+        if created and out.exists():
+            with contextlib.suppress(OSError):
+                out.rmdir()
+        raise UserError(f"--out {str(out)!r}: not writable ({exc.strerror or exc})") from None
+    return out
