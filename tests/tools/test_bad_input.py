@@ -410,6 +410,12 @@ CASES: list[tuple[str, list[str], str]] = [
                            "{free2}"], "--port"),                                               # 12
     ("replay web-port taken", ["replay", "{rrd}", "--web", "--port", "{free1}", "--web-port",
                                "{port}"], "--web-port"),
+    # --- irl -----------------------------------------------------------------------------------
+    ("irl no source", ["irl"], "required"),
+    ("irl no out", ["irl", "{file}"], "--out"),
+    ("irl not parquet", ["irl", "{file}", "--out", "{out}"], "Parquet"),
+    ("irl folder without trajectories", ["irl", "{full}", "--out", "{out}"], "trajectories"),
+    ("irl synth out not parquet", ["irl", "synth", "--out", "{out}"], ".parquet"),
     # --- bench ----------------------------------------------------------------------------------
     ("bench no name", ["bench"], "BENCH"),
     ("bench unknown", ["bench", "warp"], "warp"),
@@ -522,11 +528,9 @@ def _snapshot(root: Path) -> dict:
 
 def _expand(argv, paths, out):
     def one(arg):
-        if arg == "{out}":
-            return str(out)
         if arg.startswith("{") and "}" in arg:
             key, rest = arg[1:].split("}", 1)
-            return str(paths[key]) + rest
+            return str(out if key == "out" else paths[key]) + rest
         return arg
     return [one(a) for a in argv]
 

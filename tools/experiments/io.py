@@ -243,7 +243,7 @@ def remove_stale_temp_files(folder: Path) -> list[str]:
 def prepare_out_dir(out: str | os.PathLike) -> Path:
     """Check that ``out`` is (or can be made) a writable folder, creating it — with no lock
     and no protection of the files in it. Run folders are opened with :func:`open_run_dir`;
-    sweep, irl and bench gridworld still use this one."""
+    walter irl still uses this one."""
     out = check_out_path(out)
     created = not out.exists()
     try:
