@@ -416,6 +416,8 @@ CASES: list[tuple[str, list[str], str]] = [
     ("irl not parquet", ["irl", "{file}", "--out", "{out}"], "Parquet"),
     ("irl folder without trajectories", ["irl", "{full}", "--out", "{out}"], "trajectories"),
     ("irl synth out not parquet", ["irl", "synth", "--out", "{out}"], ".parquet"),
+    ("irl study out not empty", ["irl", "study", "--out", "{full}"], "not empty"),
+    ("irl study out locked", ["irl", "study", "--out", "{locked}", "--force"], "in use"),
     # --- bench ----------------------------------------------------------------------------------
     ("bench no name", ["bench"], "BENCH"),
     ("bench unknown", ["bench", "warp"], "warp"),

@@ -153,7 +153,8 @@ def test_interrupt_ends_the_run_and_leaves_no_process(tmp_path, sig):
             proc.wait()
     reader.join(timeout=10)
     err = "".join(err)
-    assert proc.returncode == (130 if sig == signal.SIGINT else -signal.SIGTERM), err
+    assert proc.returncode == 130, err          # SIGTERM is handled like Ctrl-C
     with pytest.raises(ProcessLookupError):       # nothing left in the run's process group
         os.killpg(proc.pid, 0)
     assert not (tmp_path / "o" / "metrics.json").exists()
+    assert not [p for p in (tmp_path / "o").iterdir() if p.name.startswith(".") and p.name != ".walter.lock"]

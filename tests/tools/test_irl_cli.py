@@ -142,3 +142,19 @@ def test_roundtrip_keeps_steps_and_metadata(tmp_path):
     assert traj.modules == ("litter", "walkway") and traj.meta["source"] == "user"
     np.testing.assert_array_equal(traj.steps.states, [[1, 5], [-1, 440], [3, 0]])
     np.testing.assert_array_equal(traj.steps.actions, [4, 0, 2])
+
+
+def test_study_writes_one_row_per_episode_count_and_refuses_a_second_run(tmp_path, capsys):
+    out = tmp_path / "study"
+    args = ["irl", "study", "--draws", "2", "--episodes", "3,6", "--bootstrap", "2", "--seed", "4",
+            "--out", str(out), *SMALL]
+    assert main(args) == 0
+    study = json.loads((out / "study.json").read_text())
+    assert (out / "recovery.png").stat().st_size > 0
+    text = json.dumps(study)
+    assert "NaN" not in text and "Infinity" not in text
+    before = (out / "study.json").read_bytes()
+    capsys.readouterr()
+    assert main(args) == 2                       # a finished study is never overwritten
+    assert "not empty" in capsys.readouterr().err
+    assert (out / "study.json").read_bytes() == before

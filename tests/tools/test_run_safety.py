@@ -222,33 +222,6 @@ def test_open_run_dir_removes_stale_temp_files_and_keeps_the_lock_until_closed(t
     wio.open_run_dir(run, resume=True).close()    # free again once closed
 
 
-@pytest.mark.slow
-def test_sigterm_ends_the_gridworld_worker_processes(tmp_path):
-    proc = _walter("gridworld", "--episodes", "1000000", "--seeds", "2", "--learners",
-                   "beta=0.1", "--workers", "2", "--out", tmp_path / "gw")
-
-    def children():
-        found = []
-        for stat in Path("/proc").glob("[0-9]*/stat"):
-            try:
-                fields = stat.read_text().rsplit(")", 1)[1].split()
-            except OSError:
-                continue
-            if int(fields[1]) == proc.pid and fields[0] != "Z":
-                found.append(int(stat.parent.name))
-        return found
-    try:
-        _wait_for(lambda: len(children()) >= 2, "two workers", proc, timeout_s=120)
-        workers = children()
-        proc.send_signal(signal.SIGTERM)
-        assert proc.wait(timeout=60) == 130
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-    _wait_for(lambda: not any(Path(f"/proc/{pid}").exists() for pid in workers),
-              "the workers to end", timeout_s=20)
-
-
 def test_mujoco_gl_one_line_for_rendering_commands_ignored_by_the_others(tmp_path):
     """MUJOCO_GL=bogus does not matter to commands that never render; a backend that
     cannot render is one line naming it and egl, with nothing written."""

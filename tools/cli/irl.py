@@ -17,6 +17,9 @@ from pathlib import Path
 from modules.errors import UserError
 from tools.cli.args import OneLineParser, add_dataclass_args, dataclass_from_args, field_docs
 
+FIT_OUTPUTS = ("irl.json", "irl.png")
+STUDY_OUTPUTS = ("study.json", "recovery.png")
+
 FORMS = ("synth", "study")
 
 
@@ -77,6 +80,8 @@ def _fit_parser() -> OneLineParser:
     p.add_argument("source", metavar="TRAJ.parquet|RUN_DIR",
                    help="a trajectory file, or a folder holding trajectories.parquet")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    p.add_argument("--force", action="store_true",
+                   help="replace the outputs in a non-empty --out (refused without it)")
     add_dataclass_args(p, FitConfig)
     p.add_argument("--scene", default=None, help="scene of the module models (default: the "
                    "file's, else 'default')")
@@ -100,6 +105,7 @@ def _synth_parser() -> OneLineParser:
         "metadata."))
     add_dataclass_args(p, SynthConfig)
     p.add_argument("--out", required=True, metavar="TRAJ.parquet", help="trajectory file to write")
+    p.add_argument("--force", action="store_true", help="replace an existing --out file")
     _model_args(p)
     return p
 
@@ -114,6 +120,8 @@ def _study_parser() -> OneLineParser:
     add_dataclass_args(p, StudyConfig)
     add_dataclass_args(p, FitConfig, skip=("seed",))
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    p.add_argument("--force", action="store_true",
+                   help="replace the outputs in a non-empty --out (refused without it)")
     _model_args(p)
     return p
 
@@ -151,23 +159,24 @@ def run_fit(args) -> int:
     traj = read_trajectories(args.source)
     if args.episodes_from:
         traj = select_episodes(traj, args.episodes_from)
-    out = wio.prepare_out_dir(args.out)
     meta = traj.meta
     scene = args.scene or meta.get("scene", "default")
     field = args.object_field_deg if args.object_field_deg is not None else meta.get(
         "model", {}).get("object_field_deg", 180.0)
     model_cfg = _model_config(args, meta.get("model"), object_field_deg=field)
-    models = _models(scene, model_cfg)
-    with _bar("fit + bootstrap", 1 + cfg.bootstrap, "fit") as bar:
-        result = irl.fit_trajectories(traj, models, cfg, progress=lambda: bar.update())
-    result.update(source=str(traj.path), scene=scene, model=dataclasses.asdict(model_cfg),
-                  fit_config=dataclasses.asdict(cfg), file_meta=meta)
-    surf = irl.surfaces(traj, models, result, n=args.surface_points) if args.surface_points else {}
-    result["surfaces"] = surf
-    wio.write_json(out / "irl.json", result)
-    from tools.figures.irl import irl_figure  # noqa: PLC0415
+    with wio.open_run_dir(args.out, force=args.force, outputs=FIT_OUTPUTS) as run_dir:
+        out = run_dir.path
+        models = _models(scene, model_cfg)
+        with _bar("fit + bootstrap", 1 + cfg.bootstrap, "fit") as bar:
+            result = irl.fit_trajectories(traj, models, cfg, progress=lambda: bar.update())
+        result.update(source=str(traj.path), scene=scene, model=dataclasses.asdict(model_cfg),
+                      fit_config=dataclasses.asdict(cfg), file_meta=meta)
+        surf = irl.surfaces(traj, models, result, n=args.surface_points) if args.surface_points else {}
+        result["surfaces"] = surf
+        wio.write_json(out / "irl.json", result)
+        from tools.figures.irl import irl_figure  # noqa: PLC0415
 
-    irl_figure(result, out / "irl.png")
+        irl_figure(result, out / "irl.png")
     print(format_fit(result))
     print(f"wrote {out}/: irl.json irl.png")
     return 0
@@ -185,6 +194,8 @@ def run_synth(args) -> int:
         raise UserError(f"--out {str(out)!r}: must be a .parquet file")
     if out.is_dir():
         raise UserError(f"--out {str(out)!r}: is a folder")
+    if out.exists() and not args.force:
+        raise UserError(f"--out {str(out)!r}: already exists; choose another file or pass --force")
     irl.load_layout_config(cfg.scene)
     prepare_out_dir(out.parent)
     models = _models(cfg.scene, model_cfg)
@@ -207,16 +218,17 @@ def run_study(args) -> int:
     cfg = dataclass_from_args(irl.StudyConfig, args)
     fit_cfg = dataclass_from_args(FitConfig, args, seed=cfg.seed)
     irl.load_layout_config(cfg.scene)
-    out = wio.prepare_out_dir(args.out)
     model_cfg = _model_config(args)
-    models = _models(cfg.scene, model_cfg)
-    with _bar("recovery study", cfg.draws * len(cfg.episodes), "fit") as bar:
-        study = irl.recovery_study(cfg, models, fit_cfg, progress=lambda: bar.update())
-    study["model"] = dataclasses.asdict(model_cfg)
-    wio.write_json(out / "study.json", study)
-    from tools.figures.irl import recovery_figure  # noqa: PLC0415
+    with wio.open_run_dir(args.out, force=args.force, outputs=STUDY_OUTPUTS) as run_dir:
+        out = run_dir.path
+        models = _models(cfg.scene, model_cfg)
+        with _bar("recovery study", cfg.draws * len(cfg.episodes), "fit") as bar:
+            study = irl.recovery_study(cfg, models, fit_cfg, progress=lambda: bar.update())
+        study["model"] = dataclasses.asdict(model_cfg)
+        wio.write_json(out / "study.json", study)
+        from tools.figures.irl import recovery_figure  # noqa: PLC0415
 
-    recovery_figure(study, out / "recovery.png")
+        recovery_figure(study, out / "recovery.png")
     print(format_study(study))
     print(f"wrote {out}/: study.json recovery.png")
     return 0

@@ -283,3 +283,100 @@ def surfaces(traj: Trajectories, models: dict, result: dict, *, n: int = 15) -> 
                 ll[a, b] = obj.log_likelihood(th, ga)
         out[m] = {"weight": ws.tolist(), "discount": gs.tolist(), "ll": ll.tolist()}
     return out
+
+
+# --- the recovery study -----------------------------------------------------------------
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class StudyConfig:
+    """Recovery of random true values by the fit, as the number of episodes grows."""
+
+    draws: int = 8
+    """random draws of the true weights and discounts"""
+    episodes: tuple[int, ...] = (25, 50, 100, 200)
+    """fit on the first this-many episodes of each draw's walker"""
+    true_weight_min: float = 0.5
+    """true weights are drawn log-uniformly from [true_weight_min, true_weight_max]"""
+    true_weight_max: float = 5.0
+    """see true_weight_min"""
+    true_discount_min: float = 0.5
+    """true discounts are drawn uniformly from [true_discount_min, true_discount_max]"""
+    true_discount_max: float = 0.95
+    """see true_discount_min"""
+    tau: float = 0.5
+    """softmax temperature of every walker"""
+    seed: int = 1
+    """draw d uses SeedSequence([seed, d]) for its truth and seed·1000 + d for its walker"""
+    scene: str = "default"
+    """scene preset name or TOML path"""
+
+    def __post_init__(self) -> None:
+        if self.draws < 1 or not self.episodes or min(self.episodes) < 1:
+            raise UserError(f"draws={self.draws!r}, episodes={self.episodes!r}: need >= 1 draw "
+                            "and episode counts >= 1")
+        if not 0 < self.true_weight_min <= self.true_weight_max:
+            raise UserError(f"true_weight_min={self.true_weight_min!r}, true_weight_max={self.true_weight_max!r}: "
+                            "need 0 < min <= max")
+        if not 0 <= self.true_discount_min <= self.true_discount_max < 1:
+            raise UserError(f"true_discount_min={self.true_discount_min!r}, true_discount_max={self.true_discount_max!r}: "
+                            "need 0 <= min <= max < 1")
+        if not self.tau > 0:
+            raise UserError(f"tau={self.tau!r}: must be > 0")
+
+    def truth(self, draw: int) -> tuple[dict[str, float], dict[str, float]]:
+        """(weights, discounts) of draw ``draw``."""
+        rng = np.random.default_rng(np.random.SeedSequence([self.seed, draw]))
+        lw = rng.uniform(math.log(self.true_weight_min), math.log(self.true_weight_max), len(MODULES))
+        g = rng.uniform(self.true_discount_min, self.true_discount_max, len(MODULES))
+        return ({m: round(float(math.exp(v)), 4) for m, v in zip(MODULES, lw)},
+                {m: round(float(v), 4) for m, v in zip(MODULES, g)})
+
+
+def _format(values: dict) -> str:
+    return ",".join(f"{m}={v:g}" for m, v in values.items())
+
+
+def steps_of(columns: dict, n_episodes: int | None = None) -> Trajectories:
+    """In-memory ``Trajectories`` of synthetic ``columns`` (every module), optionally only
+    the episodes with id < ``n_episodes``."""
+    keep = np.ones(len(columns["action"]), bool) if n_episodes is None else columns["episode"] < n_episodes
+    states = np.stack([np.where(columns[f"active_{m}"][keep], columns[f"state_{m}"][keep], -1)
+                       for m in MODULES], axis=1)
+    return Trajectories(modules=MODULES, meta={}, path=Path("<memory>"),
+                        steps=Steps(states=states, actions=columns["action"][keep],
+                                    episodes=columns["episode"][keep]))
+
+
+def recovery_study(cfg: StudyConfig, models: dict, fit_cfg: FitConfig = FitConfig(), *,
+                   progress=None) -> dict:
+    """``study.json``: per draw the truth and, per episode count, the estimates and errors
+    (bootstrap intervals at the largest count only); ``summary[n]`` = worst and median
+    errors over the draws. ``progress()`` after every fit."""
+    largest = max(cfg.episodes)
+    draws = []
+    for d in range(cfg.draws):
+        weights, discounts = cfg.truth(d)
+        synth = SynthConfig(weights=_format(weights), discounts=_format(discounts), tau=cfg.tau,
+                            episodes=largest, seed=cfg.seed * 1000 + d, scene=cfg.scene)
+        columns = synth_episodes(synth, models)
+        truth = {"weights": weights, "discounts": discounts, "tau": cfg.tau}
+        fits = {}
+        for n in sorted(cfg.episodes):
+            traj = dataclasses.replace(steps_of(columns, n), meta={"truth": truth})
+            boot = fit_cfg if n == largest else dataclasses.replace(fit_cfg, bootstrap=0)
+            fits[str(n)] = fit_trajectories(traj, models, boot)
+            if progress is not None:
+                progress()
+        draws.append({"draw": d, "truth": truth, "walker_seed": synth.seed, "fits": fits})
+    summary = {}
+    for n in sorted(cfg.episodes):
+        we = [e["weight_relative"] for dr in draws for e in dr["fits"][str(n)]["errors"].values()]
+        ge = [e["discount_absolute"] for dr in draws for e in dr["fits"][str(n)]["errors"].values()]
+        summary[str(n)] = {"weight_relative_max": float(np.max(we)),
+                           "weight_relative_median": float(np.median(we)),
+                           "discount_absolute_max": float(np.max(ge)),
+                           "discount_absolute_median": float(np.median(ge)),
+                           "draws_within_10pct_and_0.05": int(sum(
+                               all(e["weight_relative"] <= 0.10 and e["discount_absolute"] <= 0.05
+                                   for e in dr["fits"][str(n)]["errors"].values()) for dr in draws))}
+    return {"config": dataclasses.asdict(cfg), "fit": dataclasses.asdict(fit_cfg),
+            "draws": draws, "summary": summary}
