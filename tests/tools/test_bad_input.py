@@ -278,7 +278,7 @@ CASES: list[tuple[str, list[str], str]] = [
     # --- gridworld ------------------------------------------------------------------------
     ("gridworld episodes 0", ["gridworld", "--episodes", "0", "--out", "{out}"], "episodes"),
     ("gridworld episodes text", ["gridworld", "--episodes", "ten", "--out", "{out}"], "--episodes"),
-    ("gridworld seeds 0", ["gridworld", "--seeds", "0", "--out", "{out}"], "seeds"),
+    ("gridworld seeds repeated", ["gridworld", "--seeds", "0,0", "--out", "{out}"], "seeds"),
     ("gridworld learner unknown", ["gridworld", "--learners", "beta=0.1,magic", "--out", "{out}"],
      "magic"),
     ("gridworld learner beta=0", ["gridworld", "--learners", "beta=0", "--out", "{out}"], "beta"),
@@ -303,7 +303,7 @@ CASES: list[tuple[str, list[str], str]] = [
     ("gridworld out locked", ["gridworld", "--episodes", "2", "--force", "--out", "{locked}"],
      "in use"),
     ("gridworld unknown option", ["gridworld", "--bogus-option", "1", "--out", "{out}"], "bogus"),
-    ("gridworld default out bad", ["gridworld", "--seeds", "0"], "seeds"),
+    ("gridworld default out bad", ["gridworld", "--seeds", "0,0"], "seeds"),
     # --- compare ----------------------------------------------------------------------------
     ("compare no runs", ["compare"], "RUN_DIR"),
     ("compare missing folder", ["compare", "{out}"], "no summary.json"),
