@@ -27,6 +27,7 @@ COMMANDS: dict[str, str] = {
     "eval-gaze": "tools.cli.eval_gaze",
     "compare": "tools.cli.compare",
     "irl": "tools.cli.irl",
+    "sweep": "tools.cli.sweep",
 }
 
 
