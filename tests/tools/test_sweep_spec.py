@@ -1,6 +1,5 @@
 """walter sweep without Ray: spec validation, cell expansion, metrics, aggregation, CLI errors."""
 import json
-import math
 import socket
 import subprocess
 import sys
@@ -219,17 +218,16 @@ def test_cli_resume_refuses_another_spec(tmp_path, capsys):
     assert code == 2 and "spec differs" in err[0] and "grid.seed = [0] there, [0, 1] here" in err[0]
 
 
-def _silent_listener():
-    """A TCP server on 127.0.0.1 that accepts and never answers (not a Ray cluster)."""
+def _not_ray_listener():
+    """A TCP server on 127.0.0.1 that accepts and hangs up without answering (not Ray)."""
     srv = socket.socket()
     srv.bind(("127.0.0.1", 0))
     srv.listen()
-    conns = []
-    threading.Thread(target=lambda: conns.append(srv.accept()), daemon=True).start()
+    threading.Thread(target=lambda: srv.accept()[0].close(), daemon=True).start()
     return srv
 
 
-@pytest.mark.parametrize("kind", ["format", "refused", "silent", "max_parallel"])
+@pytest.mark.parametrize("kind", ["format", "refused", "not_ray", "max_parallel"])
 def test_cli_refuses_a_bad_address_or_max_parallel_before_writing(tmp_path, capsys, kind):
     spec_path = _write_spec(tmp_path, 'command = "train"\n[grid]\nseed = [0]\n')
     extra, srv = [], None
@@ -240,8 +238,8 @@ def test_cli_refuses_a_bad_address_or_max_parallel_before_writing(tmp_path, caps
             s.bind(("127.0.0.1", 0))
             port = s.getsockname()[1]          # closed again: nothing listens there
         extra = ["--address", f"127.0.0.1:{port}"]
-    elif kind == "silent":
-        srv = _silent_listener()
+    elif kind == "not_ray":
+        srv = _not_ray_listener()
         extra = ["--address", f"127.0.0.1:{srv.getsockname()[1]}"]
     else:
         extra = ["--max-parallel", "0"]
@@ -252,7 +250,7 @@ def test_cli_refuses_a_bad_address_or_max_parallel_before_writing(tmp_path, caps
             srv.close()
     assert code == 2 and len(err) == 1, err
     assert {"format": "expected HOST:PORT", "refused": "cannot reach",
-            "silent": "no Ray cluster answers", "max_parallel": "must be an integer >= 1"}[kind] in err[0]
+            "not_ray": "no Ray cluster answers", "max_parallel": "must be an integer >= 1"}[kind] in err[0]
     assert not (tmp_path / "out").exists()
 
 

@@ -31,12 +31,9 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import fcntl
-import ipaddress
 import json
-import logging
 import os
 import shutil
-import socket
 import time
 import traceback
 from pathlib import Path
@@ -46,20 +43,15 @@ from modules.errors import UserError
 from tools.experiments import io as wio
 from tools.experiments.stats import mean_ci95
 from tools.experiments.sweep_cells import cell_command
+from tools.experiments.sweep_ray import connect, one_line, shutdown
 from tools.experiments.sweep_spec import Cell, Sweep, first_difference, load_sweep  # noqa: F401
 
 CELL_JSON = "cell.json"
-FINISHED = ("done", "failed")
 CANCEL_WAIT_S = 60.0
 """after Ctrl-C: how long running cells get to write their checkpoints"""
 
 
 # -- one cell (runs in a Ray worker) --------------------------------------------------------
-def one_line(exc: BaseException) -> str:
-    text = " ".join(str(exc).split())
-    return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
-
-
 def run_cell(command: str, cell: Cell, cell_dir: str) -> dict:
     """Run one cell into ``cell_dir``; returns (and writes) its cell.json record.
 
@@ -175,75 +167,6 @@ def sweep_dict(sweep: Sweep, records: dict[str, dict], status: dict[str, str], *
                     "cells": cells, "groups": aggregate(sweep.command, cells)})
 
 
-# -- Ray ------------------------------------------------------------------------------------
-def _host_port(address: str) -> tuple[str, int]:
-    host, sep, port = address.strip().rpartition(":")
-    host = host.strip("[]")
-    if not sep or not host or not port.isdigit() or not 0 < int(port) < 65536:
-        raise UserError(f"--address {address!r}: expected HOST:PORT of a Ray head node "
-                        "(e.g. 10.0.0.5:6379, as printed by `ray start --head`)")
-    return host, int(port)
-
-
-def _is_loopback(host: str) -> bool:
-    if host == "localhost":
-        return True
-    with contextlib.suppress(ValueError):
-        return ipaddress.ip_address(host).is_loopback
-    return False
-
-
-def _probe(address: str, host: str, port: int, timeout_s: float = 5.0) -> None:
-    """Fail fast unless an HTTP/2 (gRPC, as Ray's GCS) server answers at host:port."""
-    hint = f"start one there with `ray start --head --port {port}`"
-    try:
-        conn = socket.create_connection((host, port), timeout=timeout_s)
-    except OSError as exc:
-        raise UserError(f"--address {address!r}: cannot reach a Ray cluster there "
-                        f"({exc.strerror or exc}); {hint}") from None
-    with conn:
-        try:
-            # HTTP/2 client preface + empty SETTINGS frame; a gRPC server answers SETTINGS
-            conn.sendall(b"PRI * HTTP/2.0\r\n\r\nSM\r\n\r\n" + bytes([0, 0, 0, 4, 0, 0, 0, 0, 0]))
-            head = conn.recv(9)
-        except OSError as exc:
-            head, reason = b"", exc.strerror or str(exc)
-        else:
-            reason = "no reply" if not head else "not a gRPC server"
-    if len(head) < 4 or head[3] != 4:
-        raise UserError(f"--address {address!r}: no Ray cluster answers there ({reason}); {hint}")
-
-
-def connect(address: str | None) -> None:
-    """Start a local Ray (``address`` None) or connect to the cluster at HOST:PORT.
-
-    Any failure is a one-line UserError. On this machine only (local, or a loopback
-    address) Ray is kept on 127.0.0.1: ``RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER=0`` makes it
-    use the loopback address instead of the network interface's (read when ray is first
-    imported). Usage statistics are off.
-    """
-    os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
-    host_port = None if address is None else _host_port(address)
-    if host_port is None or _is_loopback(host_port[0]):
-        os.environ.setdefault("RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER", "0")
-    if host_port is not None and not os.environ.get("RAY_USE_TLS"):
-        _probe(address, *host_port)
-    import ray  # noqa: PLC0415
-
-    quiet = {"log_to_driver": False, "logging_level": logging.ERROR}
-    try:
-        if host_port is None:
-            ray.init(address="local", num_cpus=os.cpu_count() or 1, include_dashboard=False,
-                     object_store_memory=128 * 2**20, **quiet)
-        else:
-            ray.init(address=f"{host_port[0]}:{host_port[1]}", **quiet)
-    except (Exception, SystemExit) as exc:  # noqa: BLE001 - ray raises many kinds (and exits)
-        with contextlib.suppress(Exception):
-            ray.shutdown()
-        where = "starting a local Ray" if address is None else f"--address {address!r}"
-        raise UserError(f"{where}: {one_line(exc)}") from None
-
-
 # -- the driver -----------------------------------------------------------------------------
 @dataclasses.dataclass
 class Progress:
@@ -310,7 +233,7 @@ def run_sweep(sweep: Sweep, out, *, address: str | None = None, resume: bool = F
             (out / "cells").mkdir(exist_ok=True)
             return _drive(sweep, out, cpus, limit, progress)
     finally:
-        ray.shutdown()
+        shutdown(local=address is None)
 
 
 def _drive(sweep: Sweep, out: Path, cpus: list[int], limit: int, progress) -> dict:
