@@ -258,3 +258,17 @@ def test_walter_help_does_not_import_ray():
     code = "import sys; from tools.cli.main import build_parser; build_parser(); print('ray' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
+
+
+def test_sweep_png_shows_every_group(tmp_path):
+    cells = [_cell(f"{l}{s}", l, s, {"reward_estimates.walkway.mean_estimate_on_paid": 0.5 + s / 10,
+                                    "behaviour.learned.on_walkway_fraction": 0.2 * s})
+             for l in ("oracle", "naive") for s in range(3)]
+    for c in cells:
+        c["config"]["rewards"] = "litter=4,obstacle=1,walkway=0.8"
+    result = {"command": "train", "cells": cells, "groups": sw.aggregate("train", cells)}
+    sw.write_figure("train", result, tmp_path / "sweep.png")
+    import matplotlib.image as mpimg
+    img = mpimg.imread(tmp_path / "sweep.png")
+    assert img.shape[0] > 300 and img.shape[1] > 600
+    assert img[..., :3].std() > 0.05   # not a blank canvas

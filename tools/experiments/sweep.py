@@ -148,7 +148,8 @@ def write_figure(command: str, result: dict, path: Path) -> None:
         return
     from tools.figures.sweep import sweep_figure  # noqa: PLC0415  (matplotlib lazily)
 
-    sweep_figure(result, headline(command, result), path)
+    refs = [cell_command(command).references(g["config"]) for g in result["groups"]]
+    sweep_figure(result, headline(command, result), path, references=refs)
 
 
 def sweep_dict(sweep: Sweep, records: dict[str, dict], status: dict[str, str], *,

@@ -47,6 +47,8 @@ class CellCommand:
     """CPUs one cell uses (the Ray task asks for that many)"""
     resumable: bool = False
     """an interrupted cell continues from its folder (else it restarts from scratch)"""
+    references: Callable[[dict], dict[str, float]] = lambda config: {}
+    """target values of some metrics for a group config (drawn as dashes in sweep.png)"""
 
 
 # -- adapters: where the command functions live today (one line each to move) ---------------
@@ -125,6 +127,13 @@ def _train_headline(names: list[str]) -> list[str]:
     return [n for n in want if n in names]
 
 
+def _train_references(config: dict) -> dict[str, float]:
+    from tools.experiments.runstate import parse_rewards  # noqa: PLC0415
+
+    rewards = parse_rewards(config["rewards"])
+    return {f"reward_estimates.{m}.mean_estimate_on_paid": r for m, r in rewards.items()}
+
+
 # -- gridworld ------------------------------------------------------------------------------
 def _gridworld_run(cfg, extras: dict, out: Path, resume: bool) -> None:
     from tools.experiments import io as wio  # noqa: PLC0415
@@ -169,7 +178,7 @@ def _eval_gaze_headline(names: list[str]) -> list[str]:
 CELL_COMMANDS: dict[str, CellCommand] = {
     "train": CellCommand(config_cls=lambda: _train_impl()[0], extras=(), seed_keys=("seed",),
                          run=_train_run, metrics=_train_metrics, headline=_train_headline,
-                         resumable=True),
+                         resumable=True, references=_train_references),
     "gridworld": CellCommand(config_cls=lambda: _gridworld_impl()[0], extras=(),
                              seed_keys=("seed",), run=_gridworld_run,
                              metrics=_gridworld_metrics, headline=_gridworld_headline,

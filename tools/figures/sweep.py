@@ -8,12 +8,16 @@ import numpy as np
 from tools.figures.common import plt, save
 
 
-def sweep_figure(result: dict, metrics: list[str], path, *, title: str = "") -> None:
+def sweep_figure(result: dict, metrics: list[str], path, *, title: str = "",
+                 references: list[dict] | None = None) -> None:
     """Bars = group means with 95 % CI error bars, dots = the cells of each group.
 
-    ``result`` is sweep.json's dict; ``metrics`` the metric names to show (one panel each).
-    A group without a value for a metric shows no bar in that panel.
+    ``result`` is sweep.json's dict; ``metrics`` the metric names to show (one panel each);
+    ``references[i]`` maps metric names to a target value of group i (e.g. the configured
+    reward), drawn as a dashed line across its bar. A group without a value for a metric
+    shows no bar in that panel.
     """
+    references = references or [{} for _ in result["groups"]]
     groups = result["groups"]
     cells = {c["name"]: c for c in result["cells"]}
     n = max(1, len(metrics))
@@ -35,6 +39,9 @@ def sweep_figure(result: dict, metrics: list[str], path, *, title: str = "") -> 
             pts = [p for p in pts if p is not None]
             jitter = np.linspace(-0.18, 0.18, len(pts)) if len(pts) > 1 else np.zeros(len(pts))
             ax.plot(i + jitter, pts, "o", color="k", ms=3.5, alpha=0.8)
+            if name in references[i]:
+                ax.hlines(references[i][name], i - 0.45, i + 0.45, colors="k",
+                          linestyles="--", lw=1.2)
         ax.set_xticks(x, [g["label"] for g in groups], fontsize=8, rotation=30, ha="right")
         ax.set_title(name, fontsize=9)
         ax.grid(axis="y", alpha=0.3)
@@ -44,5 +51,5 @@ def sweep_figure(result: dict, metrics: list[str], path, *, title: str = "") -> 
     sizes = sorted({g["n"] for g in groups})
     fig.suptitle(title or f"walter sweep: {result['command']}, {len(groups)} groups, "
                  f"n = {'/'.join(map(str, sizes))} cells per group (bars: mean ± 95 % CI; "
-                 "dots: cells)", fontsize=10)
+                 "dots: cells; dashes: configured value)", fontsize=10)
     save(fig, path)
