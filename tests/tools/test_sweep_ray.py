@@ -191,6 +191,7 @@ def test_resume_after_the_driver_is_stopped_gives_the_same_sweep(reference, tmp_
     finally:
         _kill_marked(token)
     assert proc.returncode == 0, err
+    assert "sweep:" in err and "4/4" in err and "failed=0" in err   # the progress bar
     result = _strict_load(out / "sweep.json")
     assert _untimed(result) == _untimed(ref)
     for name, inode in continued.items():   # continued from the checkpoint, not restarted

@@ -61,8 +61,9 @@ class _Bar:
         from tqdm import tqdm  # noqa: PLC0415
 
         if self.bar is None:
+            # smoothing=0: the ETA uses the mean rate of this invocation (cells end in bursts)
             self.bar = tqdm(total=p.total, initial=p.skipped, desc="sweep", unit="cell",
-                            file=sys.stderr, dynamic_ncols=True)
+                            file=sys.stderr, dynamic_ncols=True, smoothing=0)
         self.bar.set_postfix(done=p.done, running=p.running, failed=p.failed, refresh=False)
         self.bar.update(p.done + p.failed - self.bar.n)
 
