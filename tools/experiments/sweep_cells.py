@@ -64,7 +64,7 @@ def _gridworld_impl():
 
 
 def _eval_gaze_impl():
-    from tools.cli.eval_gaze import EvalGazeConfig, evaluate, load_policy  # noqa: PLC0415
+    from tools.experiments.eval_gaze import EvalGazeConfig, evaluate, load_policy  # noqa: PLC0415
     return EvalGazeConfig, evaluate, load_policy
 
 
