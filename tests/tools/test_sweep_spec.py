@@ -43,6 +43,18 @@ def test_several_zip_tables_are_separate_axes():
         (a, g) for a in (0.1, 0.2) for g in (0.5, 0.8, 0.9)]
 
 
+def test_values_take_the_types_of_the_commands_options():
+    from tools.experiments.sweep_spec import convert
+    from typing import Literal, Optional
+    assert convert(float, 1) == 1.0 and isinstance(convert(float, 1), float)
+    assert convert(tuple[int, ...], "2, 3") == (2, 3) == convert(tuple[int, ...], [2, 3])
+    assert convert(Optional[int], 4) == 4
+    assert convert(Literal["a", "b"], "b") == "b"
+    for tp, bad in ((int, 2.0), (int, False), (str, 3), (bool, 1), (tuple[float, ...], [1, "x"])):
+        with pytest.raises(ValueError):
+            convert(tp, bad)
+
+
 def test_values_go_through_the_commands_own_option_types():
     s = {"command": "eval-gaze", "base": {"episodes": 1},
          "grid": {"noise": [[0.5, 1.0], [2.0]], "schedulers": ["uncertainty,random"]}}
@@ -66,9 +78,14 @@ def test_policy_paths_are_made_absolute(tmp_path, monkeypatch):
     ({"base": {"episodez": 3}}, ["unknown key 'episodez'", "allowed:", "episodes"]),
     ({"base": {"episode-steps": 3}}, ["'episode-steps'", "write it 'episode_steps'"]),
     ({"base": {"out": "x"}}, ["'out' is set by the sweep"]),
-    ({"base": {"episodes": "many"}}, ["[base] episodes = \"many\"", "invalid int value"]),
-    ({"base": {"episodes": 2.5}}, ["[base] episodes = 2.5", "invalid int value"]),
-    ({"base": {"perception": "psychic"}}, ["perception", "invalid choice", "privileged"]),
+    ({"base": {"episodes": "many"}}, ["[base] episodes = \"many\"", "expected an integer"]),
+    ({"base": {"episodes": 2.5}}, ["[base] episodes = 2.5", "expected an integer"]),
+    ({"base": {"episodes": True}}, ["[base] episodes = true", "expected an integer"]),
+    ({"base": {"episodes": 0}}, ["cell seed=0,learner=beta=0.1: episodes=0", ">= 1"]),
+    ({"base": {"perception": "psychic"}}, ["[base] perception = \"psychic\"",
+                                           "must be one of rendered, privileged, truth"]),
+    ({"base": {"active_counts": []}}, ["[base] active_counts = []", "non-empty list"]),
+    ({"base": {"active_counts": "2,x"}}, ["active_counts", "expected a list of int"]),
     ({"grid": {"learner": ["beta=0.1", "bogus"]}}, ["cell learner=bogus:", "allowed: beta=<float>"]),
     ({"grid": {"seed": [0]}, "zip": {"learner": ["oracle", "beta=x"], "alpha": [0.1, 0.2]}},
      ["cell seed=0,learner=beta=x,alpha=0.2", "beta=x"]),

@@ -11,21 +11,22 @@
     alpha = [0.1, 0.2]             # (one axis of the product; [[zip]] for several)
     tau_end = [0.05, 0.02]
 
-Keys are the command's option names with ``-`` written ``_``. Every value goes through
-the command's own option parser (``tools.cli.args.add_dataclass_args``) and config
-dataclass, so a sweep refuses exactly what the command refuses, before anything runs.
-A list value of a list-typed option (e.g. eval-gaze ``noise``) is a TOML list; in
+Keys are the command's option names with ``-`` written ``_`` (its config dataclass
+fields, plus ``CellCommand.extras``). Every value is checked against the field's type
+(as the command's option parser, ``tools.cli.args``, types it) and every cell's config is
+built, so a sweep refuses what the command refuses, before anything runs. A list-typed
+option (e.g. eval-gaze ``noise``) takes a TOML list or a comma-separated string; in
 ``[grid]`` each axis value is then itself a list.
 """
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import itertools
 import json
 import os
 import re
 import sys
+import typing
 from pathlib import Path
 from typing import Any
 
@@ -64,11 +65,6 @@ class Sweep:
     @property
     def cell_command(self) -> CellCommand:
         return cell_command(self.command)
-
-
-class _RaisingParser(argparse.ArgumentParser):
-    def error(self, message: str):  # noqa: D102
-        raise UserError(message)
 
 
 def _toml_loads(text: str) -> dict:
@@ -142,33 +138,63 @@ def _check_axes(spec: dict, where: str) -> None:
 
 
 # -- options ------------------------------------------------------------------------------
-def _parser(command: str) -> tuple[_RaisingParser, set[str]]:
-    from tools.cli.args import add_dataclass_args  # noqa: PLC0415
-
+def option_types(command: str) -> dict[str, object]:
+    """{key: type} of every option the spec may give for ``command`` (extras: str)."""
     entry = cell_command(command)
     cls = entry.config_cls()
-    parser = _RaisingParser(prog=f"walter {command}", add_help=False)
-    add_dataclass_args(parser, cls)
-    for name in entry.extras:
-        parser.add_argument("--" + name.replace("_", "-"), dest=name, default=argparse.SUPPRESS)
-    allowed = {f.name for f in dataclasses.fields(cls) if f.init} | set(entry.extras)
-    return parser, allowed
+    hints = typing.get_type_hints(cls)
+    types = {f.name: hints[f.name] for f in dataclasses.fields(cls) if f.init}
+    types.update({name: str for name in entry.extras})
+    return types
 
 
-def _argv(parser: argparse.ArgumentParser, key: str, value) -> list[str]:
-    opt = "--" + key.replace("_", "-")
-    action = next(a for a in parser._actions if a.dest == key)  # noqa: SLF001
-    if isinstance(action, argparse.BooleanOptionalAction):
-        if not isinstance(value, bool):
-            raise UserError(f"argument {opt}: expected true or false, got {value!r}")
-        return [opt if value else "--no-" + key.replace("_", "-")]
-    if isinstance(value, bool):
-        value = str(value).lower()
-    if isinstance(value, list):
-        value = ",".join(str(v) for v in value)
+def _name(tp) -> str:
+    return {int: "an integer", float: "a number", str: "a string", bool: "true or false"}.get(
+        tp, str(tp))
+
+
+def convert(tp, value):
+    """``value`` (TOML data) as type ``tp``; ValueError saying what is expected otherwise.
+
+    int: an integer (not a bool, not 2.5); float: any number; str: a string; bool: true /
+    false; Literal: one of its values; tuple[T, ...]: a list or a comma-separated string
+    of T; Optional[T]: T.
+    """
+    origin, args = typing.get_origin(tp), typing.get_args(tp)
+    if origin is typing.Union and type(None) in args:
+        return convert(next(a for a in args if a is not type(None)), value)
+    if origin is typing.Literal:
+        if value not in args or isinstance(value, bool):
+            raise ValueError(f"must be one of {', '.join(map(str, args))}")
+        return value
+    if origin is tuple:
+        items = value if isinstance(value, list) else (
+            [t.strip() for t in value.split(",") if t.strip()] if isinstance(value, str) else None)
+        if not items:
+            raise ValueError("expected a non-empty list")
+        elem = args[0]
+        if isinstance(value, str) and elem in (int, float):
+            try:
+                items = [elem(t) for t in items]
+            except ValueError:
+                raise ValueError(f"expected a list of {elem.__name__}, got {value!r}") from None
+        return tuple(convert(elem, v) for v in items)
+    ok = {bool: isinstance(value, bool),
+          int: isinstance(value, int) and not isinstance(value, bool),
+          float: isinstance(value, (int, float)) and not isinstance(value, bool),
+          str: isinstance(value, str)}
+    if tp not in ok:
+        raise TypeError(f"option type {tp!r} is not supported in a sweep")
+    if not ok[tp]:
+        raise ValueError(f"expected {_name(tp)}")
+    return float(value) if tp is float else value
+
+
+def _typed(types: dict, key: str, value):
+    value = convert(types[key], value)
     if key in PATH_KEYS:
-        value = os.path.abspath(str(value))
-    return [f"{opt}={value}"]
+        value = os.path.abspath(value)
+    return value
 
 
 def _check_key(key: str, allowed: set[str], command: str, where: str) -> None:
@@ -219,36 +245,31 @@ def build_sweep(spec: dict, *, where: str = "spec") -> Sweep:
     """Expand a normalised spec into cells, validating every cell; UserError otherwise."""
     spec = normalise(spec, where=where)
     command = spec["command"]
-    parser, allowed = _parser(command)
-    for table, options in [("base", spec["base"]), ("grid", spec["grid"])] + \
-            [(f"zip[{i}]", z) for i, z in enumerate(spec["zip"])]:
+    types = option_types(command)
+    tables = [("base", spec["base"]), ("grid", spec["grid"])] + \
+        [(f"zip[{i}]", z) for i, z in enumerate(spec["zip"])]
+    for table, options in tables:
         for key, value in options.items():
-            _check_key(key, allowed, command, where)
-            for i, v in enumerate([value] if table == "base" else value):
-                shown = f"[{table}] {key} = {json.dumps(value if table == 'base' else v)}"
+            _check_key(key, set(types), command, where)
+            for v in [value] if table == "base" else value:
                 try:
-                    parser.parse_args(_argv(parser, key, v))
-                except UserError as exc:
-                    raise UserError(f"{where}: {shown}: {exc}") from None
+                    _typed(types, key, v)
+                except ValueError as exc:
+                    raise UserError(f"{where}: [{table}] {key} = {json.dumps(v)}: {exc}") from None
     assignments = [dict(itertools.chain.from_iterable(a.items() for a in combo))
                    for combo in itertools.product(*_axes(spec))]
-    names = cell_names(assignments)
     entry = cell_command(command)
     cls = entry.config_cls()
-    fields = {f.name for f in dataclasses.fields(cls)}
     cells = []
-    for name, assign in zip(names, assignments):
-        options = {**spec["base"], **assign}
-        argv = [a for k, v in options.items() for a in _argv(parser, k, v)]
-        ns = vars(parser.parse_args(argv))
+    for name, assign in zip(cell_names(assignments), assignments):
+        options = {k: _typed(types, k, v) for k, v in {**spec["base"], **assign}.items()}
         try:
-            cfg = cls(**{k: v for k, v in ns.items() if k in fields})
+            cfg = cls(**{k: v for k, v in options.items() if k not in entry.extras})
         except ValueError as exc:
             raise UserError(f"{where}: cell {name}: {exc}") from None
-        extras = {k: ns.get(k) for k in entry.extras}
-        cells.append(Cell(name=name, config=cfg, extras=extras))
-    axes = tuple(assignments[0]) if assignments else ()
-    return Sweep(command=command, spec=spec, cells=tuple(cells), axes=axes)
+        cells.append(Cell(name=name, config=cfg,
+                          extras={k: options.get(k) for k in entry.extras}))
+    return Sweep(command=command, spec=spec, cells=tuple(cells), axes=tuple(assignments[0]))
 
 
 def first_difference(a: dict, b: dict, prefix: str = "") -> str | None:
