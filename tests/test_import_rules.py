@@ -72,7 +72,8 @@ def _sources():
                                            ("argparse", "tools/cli")])
 def test_one_home_per_dependency(package, home):
     """rerun only in tools/recording, matplotlib only in tools/figures, argument parsing only
-    in tools/cli (benchmarks register their own options: tools/bench is their CLI)."""
+    in tools/cli (benchmarks register their own options: tools/bench is their CLI; a sweep
+    types its spec values from the config fields, without argparse)."""
     homes = (home, "tools/bench") if package == "argparse" else (home,)
     bad = [str(p.relative_to(ROOT)) for p in _sources()
            if package in _imports(p) and not str(p.relative_to(ROOT)).startswith(homes)]

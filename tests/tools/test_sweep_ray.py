@@ -261,7 +261,7 @@ def test_sweep_on_a_ray_cluster_started_with_ray_start(tmp_path):
 command = "gridworld"
 [base]
 episodes = 40
-seeds = 2
+seeds = [0, 1]
 workers = 1
 eval_points = 2
 learners = ["beta=0.1", "oracle"]

@@ -169,7 +169,7 @@ def test_single_group_is_labelled_all():
 
 def test_gridworld_cell_writes_a_run_folder_and_reads_its_metrics(tmp_path):
     cell = build_sweep({"command": "gridworld", "base": {
-        "episodes": 30, "seeds": 2, "workers": 1, "eval_points": 2,
+        "episodes": 30, "seeds": [0, 1], "workers": 1, "eval_points": 2,
         "learners": ["beta=0.1", "oracle"]}, "grid": {"seed": [4]}}).cells[0]
     record = sw.run_cell("gridworld", cell, str(tmp_path / "c"))
     assert record["status"] == "done", record["error"]
@@ -180,7 +180,7 @@ def test_gridworld_cell_writes_a_run_folder_and_reads_its_metrics(tmp_path):
         metrics["mean_estimate_on_paid"]["beta=0.1"]["food"]["mean"]
     assert json.loads((tmp_path / "c" / "cell.json").read_text())["metrics"] == record["metrics"]
     assert sorted(p.name for p in (tmp_path / "c").iterdir()) == [
-        "cell.json", "fig6.png", "metrics.json", "run.rrd"]
+        ".walter.lock", "cell.json", "fig6.png", "metrics.json", "run.rrd"]
 
 
 def test_a_raising_cell_is_recorded_as_failed(tmp_path):

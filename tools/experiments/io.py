@@ -243,7 +243,8 @@ def remove_stale_temp_files(folder: Path) -> list[str]:
 def prepare_out_dir(out: str | os.PathLike) -> Path:
     """Check that ``out`` is (or can be made) a writable folder, creating it — with no lock
     and no protection of the files in it. Run folders are opened with :func:`open_run_dir`;
-    walter irl still uses this one."""
+    the parent folder of a single output file (``walter irl synth``) and benchmark output
+    folders (``walter bench``) use this one."""
     out = check_out_path(out)
     created = not out.exists()
     try:

@@ -30,10 +30,8 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
-import fcntl
 import json
 import os
-import shutil
 import time
 import traceback
 from pathlib import Path
@@ -56,7 +54,8 @@ def run_cell(command: str, cell: Cell, cell_dir: str) -> dict:
     """Run one cell into ``cell_dir``; returns (and writes) its cell.json record.
 
     A train cell with a checkpoint continues from it; any other existing folder is the
-    remains of an interrupted attempt and is removed first. An exception is recorded
+    remains of an interrupted attempt and is emptied first (refused, so the cell fails,
+    while another live process holds its lock). An exception is recorded
     (status "failed", one-line error, traceback in error.txt); KeyboardInterrupt (Ray's
     cancel) propagates and leaves no cell.json, so the cell counts as interrupted.
     """
@@ -66,8 +65,10 @@ def run_cell(command: str, cell: Cell, cell_dir: str) -> dict:
               "error": None, "metrics": {}}
     try:
         resume = entry.resumable and (out / "checkpoint.npz").is_file()
-        if out.exists() and not resume:
-            shutil.rmtree(out)
+        if out.is_dir() and not resume:   # remains of an interrupted attempt (unless in use)
+            with wio.open_run_dir(out, force=True, outputs=[
+                    p.name for p in out.iterdir() if p.name != wio.LOCK_NAME]):
+                pass
         entry.run(cell.config, cell.extras, out, resume)
         record["metrics"] = entry.metrics(out)
     except Exception as exc:  # noqa: BLE001 - a failing cell is data, the sweep goes on
@@ -191,19 +192,10 @@ def check_out(sweep: Sweep, out: Path, resume: bool) -> None:
         diff = first_difference(saved, sweep.spec)
         if diff:
             raise UserError(f"--resume: the spec differs from the one of {str(out)!r}: {diff}")
-    elif out.exists() and (not out.is_dir() or any(out.iterdir())):
+    elif wio.check_out_path(out).is_dir() and any(
+            p.name != wio.LOCK_NAME for p in out.iterdir()):
         raise UserError(f"--out {str(out)!r}: exists and is not empty; continue that sweep "
                         "with --resume, or choose a new folder")
-
-
-@contextlib.contextmanager
-def _lock(out: Path):
-    with open(out / ".sweep.lock", "w") as fh:
-        try:
-            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            raise UserError(f"--out {str(out)!r}: another walter sweep is writing it") from None
-        yield
 
 
 def run_sweep(sweep: Sweep, out, *, address: str | None = None, resume: bool = False,
@@ -228,8 +220,7 @@ def run_sweep(sweep: Sweep, out, *, address: str | None = None, resume: bool = F
         if max(cpus) > total:
             raise UserError(f"a cell needs {max(cpus)} CPUs, the Ray cluster has {total}")
         limit = max_parallel or max(1, total // max(cpus))
-        wio.prepare_out_dir(out)
-        with _lock(out), _sigterm_as_interrupt():
+        with wio.open_run_dir(out, resume=resume), _sigterm_as_interrupt():
             wio.write_json(out / "spec.json", sweep.spec)
             (out / "cells").mkdir(exist_ok=True)
             return _drive(sweep, out, cpus, limit, progress)

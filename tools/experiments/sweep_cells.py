@@ -58,8 +58,8 @@ def _train_impl():
 
 
 def _gridworld_impl():
-    from tools.cli.gridworld import run_all, write_outputs  # noqa: PLC0415
-    from tools.experiments.gridworld import GridRunConfig  # noqa: PLC0415
+    from tools.cli.gridworld import write_outputs  # noqa: PLC0415
+    from tools.experiments.gridworld import GridRunConfig, run_all  # noqa: PLC0415
     return GridRunConfig, run_all, write_outputs
 
 
@@ -139,8 +139,8 @@ def _gridworld_run(cfg, extras: dict, out: Path, resume: bool) -> None:
     from tools.experiments import io as wio  # noqa: PLC0415
 
     _, run_all, write_outputs = _gridworld_impl()
-    out = wio.prepare_out_dir(out)
-    write_outputs(cfg, run_all(cfg, show_progress=False), out)
+    with wio.open_run_dir(out) as run_dir:
+        write_outputs(cfg, run_all(cfg), run_dir.path)
 
 
 def _gridworld_metrics(out: Path) -> dict[str, float | None]:
@@ -160,7 +160,8 @@ def _eval_gaze_run(cfg, extras: dict, out: Path, resume: bool) -> None:
     _, evaluate, load_policy = _eval_gaze_impl()
     policy = extras.get("policy")
     q = load_policy(policy) if policy is not None else None   # on the worker's file system
-    evaluate(cfg, wio.prepare_out_dir(out), q=q, policy=policy, show_progress=False)
+    with wio.open_run_dir(out) as run_dir:
+        evaluate(cfg, run_dir.path, q=q, policy=policy, show_progress=False)
 
 
 def _eval_gaze_metrics(out: Path) -> dict[str, float | None]:
@@ -180,7 +181,7 @@ CELL_COMMANDS: dict[str, CellCommand] = {
                          run=_train_run, metrics=_train_metrics, headline=_train_headline,
                          resumable=True, references=_train_references),
     "gridworld": CellCommand(config_cls=lambda: _gridworld_impl()[0], extras=(),
-                             seed_keys=("seed",), run=_gridworld_run,
+                             seed_keys=("seed", "seeds"), run=_gridworld_run,
                              metrics=_gridworld_metrics, headline=_gridworld_headline,
                              cpus=lambda cfg: int(cfg.workers)),
     "eval-gaze": CellCommand(config_cls=lambda: _eval_gaze_impl()[0], extras=("policy",),
