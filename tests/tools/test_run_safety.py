@@ -1,5 +1,5 @@
 """Never lose a run (issue 12): kill -9 mid-episode and mid-resume, two writers at once,
-Ctrl-C, SIGTERM of the grid world's workers, MUJOCO_GL, strict JSON, unique compare keys.
+Ctrl-C, MUJOCO_GL, strict JSON, unique compare keys.
 
 Recordings are read back with ``tools.recording.read`` and tables compared with an
 uninterrupted run of the same config.
