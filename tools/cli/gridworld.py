@@ -1,11 +1,8 @@
 """``walter gridworld``: the paper's Fig. 6 — credit rules compared on the grid world."""
 from __future__ import annotations
 
-import contextlib
 import dataclasses
-import signal
 import sys
-import threading
 import warnings
 from pathlib import Path
 
@@ -33,23 +30,6 @@ def register(sub) -> None:
     parser.add_argument("--force", action="store_true",
                         help="replace the outputs in a non-empty --out (refused without it)")
     parser.set_defaults(func=run)
-
-
-@contextlib.contextmanager
-def _sigterm_as_interrupt():
-    """SIGTERM raises KeyboardInterrupt in the main thread, so the run folder is closed
-    (its temp files removed) as after Ctrl-C; the worker threads are daemons and end with
-    the process."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    def handler(signum, frame):
-        raise KeyboardInterrupt
-    old = signal.signal(signal.SIGTERM, handler)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, old)
 
 
 def run_with_progress(cfg: GridRunConfig, *, show_progress: bool = True) -> dict:
@@ -150,7 +130,7 @@ def run(args) -> int:
     if cfg.seed < 0:
         raise UserError(f"seed={cfg.seed!r}: must be an integer >= 0")
     with wio.open_run_dir(args.out, force=args.force, outputs=OUTPUTS) as run_dir, \
-            _sigterm_as_interrupt():
+            wio.sigterm_as_interrupt():
         return _run(cfg, run_dir.path)
 
 

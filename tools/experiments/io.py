@@ -18,7 +18,9 @@ import json
 import math
 import os
 import shutil
+import signal
 import tempfile
+import threading
 from pathlib import Path
 from typing import Any, Iterable, Iterator
 
@@ -258,3 +260,22 @@ def prepare_out_dir(out: str | os.PathLike) -> Path:
                 out.rmdir()
         raise UserError(f"--out {str(out)!r}: not writable ({exc.strerror or exc})") from None
     return out
+
+
+@contextlib.contextmanager
+def sigterm_as_interrupt() -> Iterator[None]:
+    """Within the block, SIGTERM raises KeyboardInterrupt in the main thread, so a run ends
+    as after Ctrl-C (its state written, its run folder closed and its temp files removed).
+    Elsewhere than in the main thread (where signal handlers cannot be set) it does nothing."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum, frame):
+        raise KeyboardInterrupt
+
+    old = signal.signal(signal.SIGTERM, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, old)

@@ -206,7 +206,6 @@ def run_sweep(sweep: Sweep, out, *, address: str | None = None, resume: bool = F
     Everything is checked (out folder, max_parallel, the Ray cluster and its CPUs)
     before anything is written.
     """
-    from tools.experiments.train import _sigterm_as_interrupt  # noqa: PLC0415
 
     out = Path(out)
     if max_parallel is not None and max_parallel < 1:
@@ -220,7 +219,7 @@ def run_sweep(sweep: Sweep, out, *, address: str | None = None, resume: bool = F
         if max(cpus) > total:
             raise UserError(f"a cell needs {max(cpus)} CPUs, the Ray cluster has {total}")
         limit = max_parallel or max(1, total // max(cpus))
-        with wio.open_run_dir(out, resume=resume), _sigterm_as_interrupt():
+        with wio.open_run_dir(out, resume=resume), wio.sigterm_as_interrupt():
             wio.write_json(out / "spec.json", sweep.spec)
             (out / "cells").mkdir(exist_ok=True)
             return _drive(sweep, out, cpus, limit, progress)

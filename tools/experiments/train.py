@@ -18,12 +18,9 @@ unless resumed or forced, and a second writer fails at once.
 """
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 import json
-import signal
 import sys
-import threading
 import time
 from pathlib import Path
 from typing import Callable, Literal
@@ -119,21 +116,6 @@ class TrainConfig(AgentConfig):
     @property
     def agent(self) -> AgentConfig:
         return AgentConfig(**{f.name: getattr(self, f.name) for f in dataclasses.fields(AgentConfig)})
-
-
-@contextlib.contextmanager
-def _sigterm_as_interrupt():
-    """Turn SIGTERM into KeyboardInterrupt (main thread only) so both end the run cleanly."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    def handler(signum, frame):
-        raise KeyboardInterrupt
-    old = signal.signal(signal.SIGTERM, handler)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, old)
 
 
 OUTPUTS = ("config.json", "summary.json", ts.CHECKPOINT, "run.rrd", "fig8.png", "fig9.png",
@@ -302,7 +284,7 @@ def _loop(run: _Run, *, resume: bool, show_progress: bool, on_step) -> dict:
     policy = RandomHeadings(agent) if cfg.policy == "random" else agent
     complete = False
     try:
-        with _sigterm_as_interrupt():
+        with wio.sigterm_as_interrupt():
             for episode in range(run.next_episode, cfg.episodes):
                 snapshot = agent.state_dict()
                 try:
