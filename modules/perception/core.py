@@ -163,6 +163,12 @@ class Perception:
             self._vision = VisualRoutines()
         return self._vision
 
+    @vision.setter
+    def vision(self, routines) -> None:
+        """The scene's routines (``scenes.appearance.vision_config``): their colour classes
+        and prop sizes come from the scene's templates."""
+        self._vision = routines
+
     def reset(self, active, truth: Mapping[str, np.ndarray] | None = None) -> None:
         """New episode: trackers for the active modules, initialised from truth when given.
 

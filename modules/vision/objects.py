@@ -39,7 +39,8 @@ class ObjectRoutineConfig:
     name: str = "litter"
     """Module name the routine serves ("litter" or "obstacle")."""
     hue_min: int = 140
-    """Lowest hue (OpenCV units, 0..180) of the object colour."""
+    """Lowest hue (OpenCV units, 0..180) of the object colour; above hue_max the interval
+    wraps past 180 (reds: e.g. 168..12)."""
     hue_max: int = 170
     """Highest hue (OpenCV units, 0..180) of the object colour."""
     sat_min: int = 100
@@ -82,8 +83,6 @@ class ObjectRoutineConfig:
         for f in ("sat_min", "val_min"):
             if not 0 <= getattr(self, f) <= 255:
                 raise ValueError(f"{f}={getattr(self, f)}: must be in 0..255")
-        if self.hue_min > self.hue_max:
-            raise ValueError(f"hue_min={self.hue_min}: must be <= hue_max={self.hue_max}")
         for f in ("radius_m", "height_m", "col_sigma_px", "row_sigma_px", "border_sigma_px",
                   "merged_sigma_factor", "max_range_m", "merge_factor"):
             if not getattr(self, f) > 0:
@@ -128,7 +127,11 @@ class ObjectRoutine:
         beyond a clipped/finite ground plane) cannot make blobs.
         """
         c = self.config
-        m = cv2.inRange(hsv, (c.hue_min, c.sat_min, c.val_min), (c.hue_max, 255, 255))
+        if c.hue_min <= c.hue_max:
+            m = cv2.inRange(hsv, (c.hue_min, c.sat_min, c.val_min), (c.hue_max, 255, 255))
+        else:  # wraps past 180
+            m = (cv2.inRange(hsv, (c.hue_min, c.sat_min, c.val_min), (180, 255, 255))
+                 | cv2.inRange(hsv, (0, c.sat_min, c.val_min), (c.hue_max, 255, 255)))
         if ground is not None:
             m[~ground] = 0
         if c.close_px > 1:

@@ -25,6 +25,7 @@ from tools.experiments import io as wio
 
 TINY = ["--perception", "privileged", "--scene", "small", "--episodes", "2",
         "--episode-steps", "8", "--record-every", "1", "--checkpoint-every", "1"]
+TINY_RENDERED = ["--perception", "rendered", *TINY[2:]]
 
 SPECS = {   # name -> (file text or bytes, needle in the error)
     "unknown_key": ("[walkway]\nlenght_m = 10.0\n", "lenght_m"),
@@ -46,7 +47,26 @@ SPECS = {   # name -> (file text or bytes, needle in the error)
     "seed_too_large": ("seed = 5000000000\n", "seed"),                          # 12
     "separation_too_small": ("[objects]\nradius_m = 0.5\n", "min_separation_m"),
 }
+LOOKS = {   # specs whose colours the visual routines cannot separate (issue 17)
+    "green_litter": ("[templates]\nlitter = \"green.xml\"\n", "cannot be told from the grass"),
+    "grey_obstacle": ("[templates]\nobstacle = \"grey.xml\"\n", "too grey"),
+    "dark_litter": ("[templates]\nlitter = \"dark.xml\"\n", "too dark"),
+    "blue_litter": ("[templates]\nlitter = \"blue.xml\"\n", "cannot be told from the obstacle"),
+    "red_walkway": ("[templates]\nwalkway = \"redway.xml\"\n", "grey walkway"),
+    "textured_litter": ("[templates]\nlitter = \"textured.xml\"\n", "textured material"),
+}
+_PROP = "<mujoco><worldbody><geom name='shape' type='cylinder' size='0.2 0.25' {}/></worldbody></mujoco>"
 TEMPLATES = {
+    "green.xml": _PROP.format("rgba='0.3 0.6 0.15 1'"),
+    "grey.xml": _PROP.format("rgba='0.6 0.6 0.62 1'"),
+    "dark.xml": _PROP.format("rgba='0.2 0.02 0.15 1'"),
+    "blue.xml": _PROP.format("rgba='0.15 0.45 0.95 1'"),
+    "redway.xml": "<mujoco><worldbody><geom name='segment' type='box' size='1 1 0.005' "
+                  "rgba='0.7 0.2 0.2 1'/></worldbody></mujoco>",
+    "textured.xml": "<mujoco><asset><texture name='t' type='2d' builtin='checker' width='8' "
+                    "height='8' rgb1='1 0 0' rgb2='0 0 1'/><material name='m' texture='t'/>"
+                    "</asset><worldbody><geom name='shape' type='cylinder' size='0.2 0.25' "
+                    "material='m'/></worldbody></mujoco>",
     "broken.xml": "<mujoco><worldbody>",
     "noshape.xml": "<mujoco><worldbody><geom name='other' size='0.1'/></worldbody></mujoco>",
     "thin.xml": "<mujoco><worldbody><geom name='segment' type='box' size='1 1 1e-12'/>"
@@ -394,6 +414,20 @@ CASES: list[tuple[str, list[str], str]] = [
     (f"scene build spec {name}", ["scene", "build", S % name, "--out", "{out}"], needle)
     for name, (_, needle) in SPECS.items()
 ] + [
+    (f"scene build look {name}", ["scene", "build", S % name, "--out", "{out}"], needle)
+    for name, (_, needle) in LOOKS.items()
+] + [
+    (f"eval-vision look {name}", ["eval-vision", "--scenes", "1", "--scene", S % name, "--out",
+                                  "{out}"], needle)
+    for name, (_, needle) in LOOKS.items()
+] + [
+    (f"train rendered look {name}", ["train", *TINY_RENDERED, "--scene", S % name, "--out",
+                                     "{out}"], needle)
+    for name, (_, needle) in LOOKS.items()
+] + [
+    ("eval-gaze look", ["eval-gaze", "--policy", P % "good", "--scene", S % "green_litter",
+                        "--out", "{out}"], "cannot be told from the grass"),
+] + [
     # --- replay --------------------------------------------------------------------------------
     ("replay missing", ["replay", "{out}"], "no such run folder"),
     ("replay folder without rrd", ["replay", "{full}"], "no run.rrd"),
@@ -459,7 +493,7 @@ def fixtures(tmp_path_factory):
     for name, text in TEMPLATES.items():
         (specs / name).write_text(text)
     paths = {}
-    for name, (text, _) in SPECS.items():
+    for name, (text, _) in {**SPECS, **LOOKS}.items():
         p = specs / f"{name}.toml"
         p.write_bytes(text if isinstance(text, bytes) else text.encode())
         paths[f"S:{name}"] = p

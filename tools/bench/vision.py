@@ -55,13 +55,16 @@ def time_frames(args: argparse.Namespace) -> dict[str, list[float]]:
     from tools.experiments.eval_vision import EvalVisionConfig, choose_action, choose_gaze  # noqa: PLC0415
     from tools.experiments.render import camera_in_ground  # noqa: PLC0415
 
-    env = make_env(load_spec(args.scene), seed=args.seed)
+    from scenes.appearance import vision_config  # noqa: PLC0415
+
+    spec = load_spec(args.scene)
+    env = make_env(spec, seed=args.seed)
     env.reset()
     apply_fast_render_settings(env.physics.model)
     physics, avatar = env.physics, env.task.avatar
     ego = EgoCamera(physics, avatar, width=args.width, height=args.height)
     bare, renderer = _bare_renderer(physics, avatar, args.width, args.height)
-    vision, cfg = VisualRoutines(), EvalVisionConfig()
+    vision, cfg = VisualRoutines(vision_config(spec)), EvalVisionConfig()
     rng = np.random.default_rng(args.seed)
     times: dict[str, list[float]] = {row: [] for row in ROWS}
     for _ in range(args.frames):

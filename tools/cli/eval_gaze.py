@@ -35,7 +35,9 @@ def run(args) -> int:
     q = load_policy(args.policy) if args.policy is not None else None
     wio.check_new_run_dir(args.out, force=args.force)
     gl.require_rendering()   # fixations.png is always rendered
-    load_spec(cfg.scene)
+    from scenes.appearance import vision_config  # noqa: PLC0415
+
+    vision_config(load_spec(cfg.scene))  # fixations.png runs the visual routines
     outputs = OUTPUTS + (("policy",) if args.policy is None else ())
     with wio.open_run_dir(args.out, force=args.force, outputs=outputs) as run_dir:
         summary = evaluate(cfg, run_dir.path, q=q, policy=args.policy)

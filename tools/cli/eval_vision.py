@@ -35,7 +35,11 @@ def run(args) -> int:
     from tools.experiments import gl  # noqa: PLC0415
 
     gl.require_rendering()
-    load_spec(cfg.scene)  # unknown preset / bad spec: UserError before anything is written
+    from scenes.appearance import vision_config  # noqa: PLC0415
+
+    # unknown preset / bad spec / colours the routines cannot separate: UserError before
+    # anything is written
+    vision_config(load_spec(cfg.scene))
     with wio.open_run_dir(args.out, force=args.force, outputs=OUTPUTS) as run_dir:
         _run(cfg, run_dir.path)
     return 0

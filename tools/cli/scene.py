@@ -62,7 +62,10 @@ def run_build(args) -> int:
     from scenes import export  # noqa: PLC0415
     from scenes.env import make_env  # noqa: PLC0415
 
+    from scenes.appearance import vision_config  # noqa: PLC0415
+
     spec = load_spec(args.spec)
+    vision = vision_config(spec)  # colours the visual routines cannot separate: refused
     seed = spec.seed if args.seed is None else args.seed
     env = make_env(spec, seed=seed)
     env.reset()

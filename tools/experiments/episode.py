@@ -156,6 +156,7 @@ class EpisodeRunner:
         self.episode_steps = task_config.episode_steps
         self.ego = None
         self.render_fn = None
+        self._vision = None
         self._frame = None  # (rgb, intrinsics, cam_pos_world, cam_R_world) of the last render
         self._bodies = None
 
@@ -178,9 +179,20 @@ class EpisodeRunner:
         perception = make_perception(setup.perception, setup.perception_rng)
         if perception.renders:
             self._make_ego()
+            perception.vision = self.vision
         perception.reset(setup.active, {m: v for m, v in self.truth().items()
                                         if m in setup.active})
         return perception
+
+    @property
+    def vision(self):
+        """The visual routines with the scene's colour classes (made on first use)."""
+        if self._vision is None:
+            from modules.vision import VisualRoutines  # noqa: PLC0415
+            from scenes.appearance import vision_config  # noqa: PLC0415
+
+            self._vision = VisualRoutines(vision_config(self.task.arena.spec))
+        return self._vision
 
     def truth(self) -> dict[str, np.ndarray]:
         """{module: (2,) ground truth} now (evaluation only; the truth/privileged input)."""

@@ -246,10 +246,11 @@ def walk_scenes(cfg: EvalVisionConfig, *, progress: bool = True) -> tuple[_Recor
     from scenes import make_env  # noqa: PLC0415
     from scenes.spec import load_spec  # noqa: PLC0415
 
-    spec = load_spec(cfg.scene)
     from modules.vision import VisualRoutines  # noqa: PLC0415 (OpenCV only when measuring)
+    from scenes.appearance import vision_config  # noqa: PLC0415
 
-    vision = VisualRoutines()
+    spec = load_spec(cfg.scene)
+    vision = VisualRoutines(vision_config(spec))
     rec = _Recorder(cfg.scenes * cfg.frames, cfg)
     cost: dict[str, list[float]] = {k: [] for k in ("render", "all_three", *ROUTINE_NAMES)}
     seeds = []

@@ -142,7 +142,8 @@ def _resume_config(out: Path, cfg: TrainConfig | None) -> TrainConfig:
 def check_run_inputs(cfg: TrainConfig) -> None:
     """Everything a run needs that the config alone cannot show, checked before any file
     is written: the OpenGL backend (rendered perception; the others ignore MUJOCO_GL),
-    the scene spec, its templates and the placement of its objects (``UserError``)."""
+    the scene spec, its templates and the placement of its objects, and (rendered) that
+    the visual routines can tell the scene's colours apart (``UserError``)."""
     from tools.experiments import gl  # noqa: PLC0415
     from scenes.spec import load_spec  # noqa: PLC0415
 
@@ -150,7 +151,11 @@ def check_run_inputs(cfg: TrainConfig) -> None:
         gl.require_rendering()
     else:
         gl.without_rendering()
-    load_spec(cfg.scene)
+    spec = load_spec(cfg.scene)
+    if cfg.perception == "rendered":  # colours the visual routines cannot separate
+        from scenes.appearance import vision_config  # noqa: PLC0415
+
+        vision_config(spec)
 
 
 class _Run:
