@@ -295,16 +295,46 @@ def _project(centerline: np.ndarray, xy: np.ndarray):
     return dist, np.where(cross >= 0, dist, -dist), j, t_raw[k, j]
 
 
+def walkway_tangent(centerline: np.ndarray, xy: np.ndarray) -> tuple[float, float]:
+    """(signed offset_m, tangent yaw) of the walkway at its point nearest ``xy`` (2,).
+
+    On a piece: the piece's direction. Where the nearest point is a bend vertex (the outer
+    side of a bend, where the walkway's edge is the arc of the bend's cylinder around the
+    vertex) the local direction is the tangent of that arc: perpendicular to xy - vertex,
+    turning continuously from the incoming to the outgoing piece's direction (exactly
+    on the vertex: their bisector). Offset positive = left of that direction.
+    """
+    pt = np.asarray(xy, dtype=float).reshape(1, 2)
+    _, offset, j, t_raw = _project(centerline, pt)
+    j, t, m = int(j[0]), float(t_raw[0]), len(centerline) - 1
+    seg = np.diff(centerline, axis=0)
+    vertex = j + 1 if (t >= 1.0 and j < m - 1) else j if (t <= 0.0 and j > 0) else None
+    if vertex is None:
+        return float(offset[0]), math.atan2(seg[j][1], seg[j][0])
+    d = pt[0] - centerline[vertex]
+    unit = seg / np.linalg.norm(seg, axis=-1, keepdims=True)
+    along = unit[vertex - 1] + unit[vertex]
+    dist = float(np.hypot(d[0], d[1]))
+    if dist < 1e-12:
+        return 0.0, math.atan2(along[1], along[0])
+    tangent = np.array([-d[1], d[0]]) / dist
+    if tangent @ along < 0:
+        tangent = -tangent
+    side = tangent[0] * d[1] - tangent[1] * d[0]   # > 0: xy left of the tangent
+    return (dist if side > 0 else -dist), math.atan2(tangent[1], tangent[0])
+
+
 def walkway_pose(centerline: np.ndarray, xy: np.ndarray,
                  heading_rad: float) -> tuple[float, float]:
     """(offset_m, heading_rad) of an avatar at ``xy`` (2,) with world yaw ``heading_rad``.
 
     offset: signed distance to the nearest centre-line point, positive = left of it;
-    heading: avatar yaw minus the tangent yaw of the nearest piece, wrapped, left positive.
+    heading: avatar yaw minus the walkway's local direction there (``walkway_tangent``:
+    the piece's direction, or at a bend vertex the tangent of the bend's arc), wrapped,
+    left positive.
     """
-    _, offset, j, _ = _project(centerline, np.asarray(xy, dtype=float).reshape(1, 2))
-    seg = centerline[j[0] + 1] - centerline[j[0]]
-    return float(offset[0]), float(wrap_angle(heading_rad - math.atan2(seg[1], seg[0])))
+    offset, yaw = walkway_tangent(centerline, xy)
+    return offset, float(wrap_angle(heading_rad - yaw))
 
 
 def on_walkway(centerline: np.ndarray, width_m: float, xy: np.ndarray) -> np.ndarray:

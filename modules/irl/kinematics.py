@@ -147,9 +147,32 @@ def _project(centerline, xy):
 
 
 def walkway_pose(worlds: Worlds, xy, heading):
-    """(offset_m, heading_rad) (B, K) each, as ``scenes.layout.walkway_pose``."""
-    _, offset, _, _, seg = _project(worlds.centerline, xy)
-    return offset, wrap_angle(heading - np.arctan2(seg[..., 1], seg[..., 0]))
+    """(offset_m, heading_rad) (B, K) each, as ``scenes.layout.walkway_pose`` (bend
+    vertices included)."""
+    _, offset, j, t_raw, seg = _project(worlds.centerline, xy)
+    yaw = np.arctan2(seg[..., 1], seg[..., 0])
+    cl = worlds.centerline
+    m = cl.shape[1] - 1
+    vertex = np.where((t_raw >= 1.0) & (j < m - 1), j + 1, np.where((t_raw <= 0.0) & (j > 0), j, -1))
+    at = vertex >= 0
+    if at.any():  # nearest point on a bend vertex: the tangent of the bend's arc
+        v = np.clip(vertex, 1, max(m - 1, 1))
+        segs = np.diff(cl, axis=1)
+        unit = segs / np.linalg.norm(segs, axis=-1, keepdims=True)
+        gather = lambda arr, idx: np.take_along_axis(arr, idx[..., None].repeat(2, -1), 1)  # noqa: E731
+        d = xy - gather(cl, v)
+        along = gather(unit, v - 1) + gather(unit, v)
+        dist = np.hypot(d[..., 0], d[..., 1])
+        safe = np.where(dist < 1e-12, 1.0, dist)
+        tangent = np.stack([-d[..., 1], d[..., 0]], axis=-1) / safe[..., None]
+        tangent = np.where((np.sum(tangent * along, axis=-1) < 0)[..., None], -tangent, tangent)
+        side = tangent[..., 0] * d[..., 1] - tangent[..., 1] * d[..., 0]
+        on_vertex = dist < 1e-12
+        yaw_v = np.where(on_vertex, np.arctan2(along[..., 1], along[..., 0]),
+                         np.arctan2(tangent[..., 1], tangent[..., 0]))
+        off_v = np.where(on_vertex, 0.0, np.where(side > 0, dist, -dist))
+        yaw, offset = np.where(at, yaw_v, yaw), np.where(at, off_v, offset)
+    return offset, wrap_angle(heading - yaw)
 
 
 def on_walkway(worlds: Worlds, xy) -> np.ndarray:

@@ -4,6 +4,7 @@ import math
 import numpy as np
 import pytest
 
+from scenes import layout as lay
 from scenes.layout import (LayoutConfig, egocentric, generate_layout, make_centerline,
                            nearest_object, on_walkway, walkway_pose)
 
@@ -106,3 +107,30 @@ def test_nearest_object_in_a_field_of_view():
     present = np.array([True, False, True])
     assert nearest_object(np.zeros(2), 0.0, objs, present, np.pi / 2)[2] == 2
     assert nearest_object(np.zeros(2), np.pi, objs, present, np.pi / 2)[2] == 0  # turned round
+
+
+# --- curved walkways: ground truth at bends (issue 17), hand-computed -----------------------
+_L_TURN = np.array([[0.0, 0.0], [10.0, 0.0], [10.0, 10.0]])   # 10 m east, then 90 deg left
+
+
+@pytest.mark.parametrize("xy, yaw_deg, offset, heading_deg", [
+    ((5.0, 0.5), 0.0, 0.5, 0.0),                    # on the first piece, left of it
+    ((10.5, 5.0), 90.0, -0.5, 0.0),                 # on the second piece, right of it
+    ((11.0, -1.0), 0.0, -math.sqrt(2), -45.0),      # outer side of the bend: arc tangent 45 deg
+    ((10.0 + math.sqrt(3) / 2, -0.5), 60.0, -1.0, 0.0),  # arc point at 30 deg: tangent 60 deg
+    ((10.0, 0.0), 45.0, 0.0, 0.0),                  # on the vertex: the bisector
+    ((9.5, 0.4), 0.0, 0.4, 0.0),                    # inner side, nearer the first piece
+])
+def test_walkway_pose_on_a_bend_hand_computed(xy, yaw_deg, offset, heading_deg):
+    got = lay.walkway_pose(_L_TURN, np.array(xy), math.radians(yaw_deg))
+    assert got[0] == pytest.approx(offset, abs=1e-12)
+    assert math.degrees(got[1]) == pytest.approx(heading_deg, abs=1e-9)
+
+
+def test_heading_truth_is_continuous_round_the_outer_side_of_a_bend():
+    # walking the outer edge of the bend's arc (radius 1 m round the vertex) tangentially,
+    # the true heading stays 0 and the offset -1 m all the way from piece to piece
+    for a in np.linspace(-90.0, 0.0, 19):
+        xy = np.array([10.0, 0.0]) + np.array([math.cos(math.radians(a)), math.sin(math.radians(a))])
+        offset, heading = lay.walkway_pose(_L_TURN, xy, math.radians(a + 90.0))
+        assert offset == pytest.approx(-1.0) and heading == pytest.approx(0.0, abs=1e-9)
