@@ -9,7 +9,8 @@ import numpy as np
 _STRIP_LENGTH_M = 30.0
 _STRIP_WIDTH_PX = 1200
 _SEPARATOR_PX = 4
-_TOP_HEIGHT_M = 50.0
+_TOP_HEIGHT_M = 150.0
+_MAX_STRIP_HEIGHT_PX = 2400
 _EXPORT_TIMESTEP_S = 0.005
 
 
@@ -61,19 +62,29 @@ def render_top(physics, layout, *, strip_length_m: float = _STRIP_LENGTH_M,
     """(H, W, 3) uint8 top-down view of the whole walkway, cut into strips along +x.
 
     Each strip shows ``strip_length_m`` of the walkway (+x to the right, +y up); strips
-    are stacked top to bottom, in walking order, separated by white lines.
+    are stacked top to bottom, in walking order, separated by white lines. Each carries a
+    metric scale bar and its x range (``modules.vision.draw.scale_bar``). The offscreen
+    framebuffer is enlarged to the strip size (a winding walkway makes tall strips).
     """
     from avatar.camera import apply_fast_render_settings, scene_option  # noqa: PLC0415
+    from modules.vision.draw import scale_bar  # noqa: PLC0415
 
     apply_fast_render_settings(physics.model)
     windows, strip_length_m = _strip_windows(layout, strip_length_m)
     half_h = max(h for _, h in windows)
-    height_px = max(16, int(round(width_px * half_h / (strip_length_m / 2))))
+    # pixels per metre: the strip's length fills the width, unless the strip would be
+    # taller than _MAX_STRIP_HEIGHT_PX (then it shows a little more than its length)
+    px_per_m = min(width_px / strip_length_m, _MAX_STRIP_HEIGHT_PX / (2 * half_h))
+    height_px = max(16, int(round(2 * half_h * px_per_m)))
     model = physics.model.ptr
-    saved_fovy = model.vis.global_.fovy
-    model.vis.global_.fovy = 2 * half_h  # orthographic free camera: fovy is a length
+    saved = (model.vis.global_.fovy, model.vis.global_.offwidth, model.vis.global_.offheight)
+    # a perspective camera high above (MuJoCo's Renderer ignores MjvCamera.orthographic):
+    # on the ground the view is height_px / px_per_m metres high
+    model.vis.global_.fovy = math.degrees(2 * math.atan(height_px / px_per_m / (2 * _TOP_HEIGHT_M)))
+    model.vis.global_.offwidth = max(saved[1], width_px)
+    model.vis.global_.offheight = max(saved[2], height_px)
     camera = mujoco.MjvCamera()
-    camera.type, camera.orthographic = mujoco.mjtCamera.mjCAMERA_FREE, 1
+    camera.type = mujoco.mjtCamera.mjCAMERA_FREE
     camera.distance, camera.azimuth, camera.elevation = _TOP_HEIGHT_M, 90.0, -90.0
     renderer = mujoco.Renderer(model, height=height_px, width=width_px)
     try:
@@ -82,11 +93,14 @@ def render_top(physics, layout, *, strip_length_m: float = _STRIP_LENGTH_M,
             camera.lookat[:] = [centre[0], centre[1], 0.0]
             renderer.update_scene(physics.data.ptr, camera=camera,
                                   scene_option=scene_option(hide_walker=False))
-            strips.append(renderer.render())
+            x0 = centre[0] - strip_length_m / 2
+            strips.append(scale_bar(renderer.render(), px_per_m,
+                                    f"x {x0:.0f} .. {x0 + strip_length_m:.0f} m"))
             strips.append(np.full((_SEPARATOR_PX, width_px, 3), 255, np.uint8))
     finally:
         renderer.close()
-        model.vis.global_.fovy = saved_fovy
+        (model.vis.global_.fovy, model.vis.global_.offwidth,
+         model.vis.global_.offheight) = saved
     return np.concatenate(strips[:-1])
 
 

@@ -81,3 +81,29 @@ def contact_sheet(tiles: list[np.ndarray], *, cols: int = 4) -> np.ndarray:
         r, c = divmod(k, cols)
         sheet[r * shape[0]:(r + 1) * shape[0], c * shape[1]:(c + 1) * shape[1]] = t
     return sheet
+
+
+def scale_bar(img: np.ndarray, px_per_m: float, label: str = "") -> np.ndarray:
+    """Copy of a top-down image with a metric scale bar (1, 2, 5 x 10^k m, about a sixth
+    of the width) at the bottom left and ``label`` at the top left, in white on black."""
+    if not px_per_m > 0:
+        raise ValueError(f"px_per_m={px_per_m}: must be > 0")
+    out = np.ascontiguousarray(img).copy()
+    h, w = out.shape[:2]
+    target_m = w / px_per_m / 6.0
+    k = 10.0 ** np.floor(np.log10(target_m))
+    metres = max(m * k for m in (1.0, 2.0, 5.0) if m * k <= target_m)
+    length = int(round(metres * px_per_m))
+    x0, y0 = 12, h - 14
+    cv2.rectangle(out, (x0 - 4, y0 - 18), (x0 + length + 60, h - 4), (0, 0, 0), -1)
+    cv2.rectangle(out, (x0, y0 - 3), (x0 + length, y0 + 3), (255, 255, 255), -1)
+    for x in (x0, x0 + length):
+        cv2.line(out, (x, y0 - 7), (x, y0 + 7), (255, 255, 255), 2)
+    cv2.putText(out, f"{metres:g} m", (x0 + length + 6, y0 + 4), cv2.FONT_HERSHEY_SIMPLEX,
+                0.45, (255, 255, 255), 1, cv2.LINE_AA)
+    if label:
+        (tw, th), _ = cv2.getTextSize(label, cv2.FONT_HERSHEY_SIMPLEX, 0.45, 1)
+        cv2.rectangle(out, (4, 4), (12 + tw, 12 + th), (0, 0, 0), -1)
+        cv2.putText(out, label, (8, 8 + th), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (255, 255, 255),
+                    1, cv2.LINE_AA)
+    return out
