@@ -65,3 +65,59 @@ def test_ego_image_observation_shows_walkway_without_body():
     bottom = frames[2][-8:, 24:40].reshape(-1, 3).astype(int)
     assert np.ptp(bottom.mean(axis=0)) < 15  # grey walkway right ahead, no body parts
     env.close()
+
+
+WINDING = """description = "3 m pieces, 20 deg turns, orange cans (issue 17)"
+[walkway]
+length_m = 60.0
+segment_length_m = 3.0
+max_turn_deg = 20.0
+max_heading_deg = 80.0
+[objects]
+litter_count = [8, 10]
+obstacle_count = [8, 10]
+[templates]
+litter = "templates/litter_can.xml"
+"""
+
+
+@pytest.mark.render
+def test_winding_scene_builds_with_a_metric_top_view_and_views(tmp_path):
+    """The issue-17 probe (3 m pieces, 20 deg turns: top.png used to overflow the
+    framebuffer) builds; top.png's scale is the metric one the scale bar states (object
+    centroids on the first strip are where layout.json puts them); views.png holds the
+    annotated frames."""
+    from scenes.export import _STRIP_WIDTH_PX, _strip_windows
+    from scenes.layout import Layout
+
+    spec = tmp_path / "winding.toml"
+    spec.write_text(WINDING)
+    out = tmp_path / "scene"
+    res = subprocess.run([sys.executable, "-m", "tools", "scene", "build", str(spec), "--out",
+                          str(out), "--views", "4", "--view-steps", "30"], cwd=ROOT,
+                         capture_output=True, text=True, env={**os.environ, "PYTHONPATH": str(ROOT)})
+    assert res.returncode == 0, res.stderr
+    lay = json.loads((out / "layout.json").read_text())
+    layout = Layout(centerline=np.array(lay["centerline"]), width_m=lay["width_m"],
+                    litter_xy=np.array(lay["litter_xy"]).reshape(-1, 2),
+                    obstacle_xy=np.array(lay["obstacle_xy"]).reshape(-1, 2),
+                    object_radius_m=lay["object_radius_m"], start_xy=np.array(lay["start_xy"]),
+                    start_heading=lay["start_heading_rad"])
+    windows, strip_m = _strip_windows(layout, 30.0)
+    top = cv2.imread(str(out / "top.png"))
+    px_per_m = _STRIP_WIDTH_PX / strip_m
+    centre, _ = windows[0]
+    height = int(round((top.shape[0] - 4 * (len(windows) - 1)) / len(windows)))
+    strip = cv2.cvtColor(top[:height], cv2.COLOR_BGR2HSV)
+    n, _, stats, cents = cv2.connectedComponentsWithStats(
+        cv2.inRange(strip, (99, 125, 40), (123, 255, 255)))  # the blue obstacles
+    found = cents[1:][stats[1:, cv2.CC_STAT_AREA] > 50]
+    expect = np.c_[(layout.obstacle_xy[:, 0] - centre[0]) * px_per_m + _STRIP_WIDTH_PX / 2,
+                   height / 2 - (layout.obstacle_xy[:, 1] - centre[1]) * px_per_m]
+    inside = expect[(expect[:, 0] > 20) & (expect[:, 0] < _STRIP_WIDTH_PX - 20)
+                    & (expect[:, 1] > 20) & (expect[:, 1] < height - 20)]
+    assert len(inside) >= 2 and len(found) >= len(inside)
+    err = np.min(np.linalg.norm(inside[:, None] - found[None], axis=2), axis=1)
+    assert err.max() < 0.1 * px_per_m  # within 10 cm
+    views = cv2.imread(str(out / "views.png"))
+    assert views is not None and views.shape[1] == 4 * 3 * 128 and views.std() > 10
