@@ -92,6 +92,11 @@ def _colour(look: Look) -> str:
             f"saturation {s / 255:.2f}, value {v / 255:.2f})")
 
 
+def _short(look: Look) -> str:
+    """A label without its leading "<spec file>: " (the message names the spec once)."""
+    return look.label.split(": ", 1)[-1]
+
+
 def hue_interval(hue: float, half_width: int) -> tuple[int, int]:
     """(hue_min, hue_max) around ``hue``, OpenCV units; hue_min > hue_max wraps past 180."""
     centre = int(round(hue))
@@ -149,14 +154,14 @@ def check_separable(props: dict[str, Look], grass: Look, walkway: Look) -> None:
                             f"{MIN_PROP_VAL / 255:.2f}")
         gap = PROP_HUE_HALF_WIDTH + GRASS_HUE_HALF_WIDTH + HUE_MARGIN
         if hue_distance(h, gh) < gap:
-            raise UserError(f"{where}: cannot be told from the grass ({grass.label}, hue "
+            raise UserError(f"{where}: cannot be told from the grass ({_short(grass)}, hue "
                             f"{2 * gh:.0f} deg); allowed: a hue at least {2 * gap} deg from it")
         for other in names[k + 1:]:
             oh = hsv(props[other].rgba)[0]
             gap = 2 * PROP_HUE_HALF_WIDTH + HUE_MARGIN
             if hue_distance(h, oh) < gap:
                 raise UserError(f"{where}: cannot be told from the {other} "
-                                f"({props[other].label}, hue {2 * oh:.0f} deg); allowed: "
+                                f"({_short(props[other])}, hue {2 * oh:.0f} deg); allowed: "
                                 f"hues at least {2 * gap} deg apart")
 
 
