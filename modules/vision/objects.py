@@ -93,9 +93,12 @@ class ObjectRoutineConfig:
 
 
 LITTER = ObjectRoutineConfig(name="litter", hue_min=140, hue_max=170, sat_min=100)
-"""Magenta (0.85, 0.10, 0.75): rendered hue ~154."""
+"""Magenta (0.85, 0.10, 0.75): rendered hue ~154. The routine's default, for unit tests on
+synthetic renders; scene runs take their classes from the scene's templates
+(``scenes.appearance.vision_config``)."""
 OBSTACLE = ObjectRoutineConfig(name="obstacle", hue_min=100, hue_max=122, sat_min=130)
-"""Blue (0.10, 0.35, 0.95): rendered hue ~111, saturation ~228 (sky: ~50)."""
+"""Blue (0.10, 0.35, 0.95): rendered hue ~111, saturation ~228 (sky: ~50). Default for
+unit tests, as LITTER."""
 
 
 def _runs(cols: np.ndarray) -> list[np.ndarray]:
