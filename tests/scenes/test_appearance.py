@@ -33,3 +33,18 @@ def test_translucent_prop_is_refused(tmp_path):
                     "rgba='0.9 0.1 0.1 0.4'/></worldbody></mujoco>")
     with pytest.raises(UserError, match="alpha"):
         template_look("litter", path, "glass")
+
+
+def test_episode_runner_perceives_with_the_scenes_classes():
+    """Rendered training measures with the classes of its scene, not the defaults."""
+    from scenes.task import TaskConfig
+    from tools.experiments.episode import EpisodeRunner
+
+    runner = EpisodeRunner("winding", TaskConfig(episode_steps=2))
+    try:
+        cfg = runner.vision.config
+        assert cfg == vision_config("winding")
+        assert (cfg.litter.hue_min, cfg.litter.hue_max) == (3, 27)      # orange cans
+        assert cfg.litter.radius_m == pytest.approx(0.15) and cfg.obstacle.height_m == pytest.approx(0.9)
+    finally:
+        runner.close()
