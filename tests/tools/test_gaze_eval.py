@@ -23,7 +23,8 @@ def test_eval_gaze_tiny_run(tmp_path, capsys):
                    "--seeds", "0,1", "--noise", "0,2", "--episode-steps", "12",
                    "--fixation-frames", "4", "--out", str(out)])
     assert status == 0
-    assert "reward per step" in capsys.readouterr().out
+    printed = capsys.readouterr().out
+    assert "reward per step" in printed and f"walter replay {out}  " in printed
     res = json.loads((out / "gaze.json").read_text())["results"]
     assert set(res) == {"0", "2"}
     for block in res.values():

@@ -53,6 +53,7 @@ def test_cli_writes_metrics_figure_and_recording(tmp_path):
     res = walter("gridworld", "--episodes", "20", "--seeds", "3,8", "--learners", "beta=0.1,naive,oracle",
                  "--eval-points", "4", "--out", str(out))
     assert res.returncode == 0, res.stderr
+    assert f"walter replay {out}" in res.stdout.splitlines()[-1]   # what to run next
     metrics = json.loads((out / "metrics.json").read_text())
     assert set(metrics["final"]) == {"beta=0.1", "naive", "oracle"}
     for block in ("final", "early"):

@@ -230,6 +230,7 @@ policy = ["{policy}", "{tmp_path / 'no_such_run'}"]
     assert [g["n"] for g in result["groups"]] == [1]
     assert "results.1.uncertainty.reward_per_step.mean" in result["groups"][0]["metrics"]
     assert "1 cells done, 1 failed" in captured.out
+    assert f"walter replay {tmp_path / 'out' / 'cells' / done['name']}  " in captured.out
 
 
 def _free_port() -> int:

@@ -3,6 +3,7 @@ the experiment is ``tools.experiments.eval_gaze``."""
 from __future__ import annotations
 
 from tools.cli.args import add_dataclass_args, dataclass_from_args
+from tools.cli.hints import command, next_commands
 from tools.experiments.eval_gaze import DEFAULT_OUT, EvalGazeConfig
 
 def register(sub) -> None:
@@ -43,6 +44,7 @@ def run(args) -> int:
         summary = evaluate(cfg, run_dir.path, q=q, policy=args.policy)
     print(format_table(summary))
     print(f"wrote {run_dir.path}/: gaze.json fig3b.png fixations.png run.rrd")
+    print(next_commands([(command("replay", run_dir.path), "per-episode rewards in the Rerun viewer")]))
     return 0
 
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from tools.experiments import io as wio
 from tools.cli.args import add_dataclass_args, dataclass_from_args
+from tools.cli.hints import command, next_commands
 from tools.experiments.eval_vision import OBJECTS, EvalVisionConfig
 
 def register(sub) -> None:
@@ -59,6 +60,7 @@ def _run(cfg: EvalVisionConfig, out) -> None:
     wio.write_json(out / "vision.json", report)
     print(format_table(report))
     print(f"wrote {out / 'vision.json'}, {out / 'errors.png'}, {out / 'frames.png'}, {out / 'run.rrd'}")
+    print(next_commands([(command("replay", out), "estimates against ground truth in the Rerun viewer")]))
 
 
 def _fmt(x, spec: str = ".3f") -> str:

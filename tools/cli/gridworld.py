@@ -11,6 +11,7 @@ from tqdm import tqdm
 
 import credit
 from tools.cli.args import add_dataclass_args, dataclass_from_args
+from tools.cli.hints import command, next_commands
 from tools.experiments import io as wio
 from tools.experiments.gridworld import GridRunConfig, run_all
 from modules.errors import UserError
@@ -148,6 +149,7 @@ def _run(cfg: GridRunConfig, out: Path) -> int:
     metrics = write_outputs(cfg, results, out)
     print(format_table(metrics))
     print(f"wrote {out / 'metrics.json'}, {out / 'fig6.png'}, {out / 'run.rrd'}")
+    print(next_commands([(command("replay", out), "the learning curves in the Rerun viewer")]))
     return 0
 
 

@@ -16,6 +16,7 @@ from pathlib import Path
 
 from modules.errors import UserError
 from tools.cli.args import OneLineParser, add_dataclass_args, dataclass_from_args, field_docs
+from tools.cli.hints import command, next_commands
 
 FIT_OUTPUTS = ("irl.json", "irl.png")
 STUDY_OUTPUTS = ("study.json", "recovery.png")
@@ -207,6 +208,8 @@ def run_synth(args) -> int:
     write_trajectories(out, columns, meta)
     print(format_synth(columns))
     print(f"wrote {out}")
+    print(next_commands([(command("irl", out, "--out", out.with_suffix("")),
+                          "fit each module's reward weight and discount to these walkers")]))
     return 0
 
 

@@ -6,6 +6,8 @@ only their configs at the top; MuJoCo, dm_control, rerun and matplotlib load whe
 command runs, so ``walter --help`` stays fast (tests/test_import_rules.py checks it).
 A ``UserError`` prints as one line with exit status 2; any other exception is a bug and
 keeps its traceback (``WALTER_DEBUG=1`` shows the traceback of user errors too).
+After Ctrl-C / SIGTERM a command module's optional ``on_interrupt(args)`` line (how to
+continue) follows ``walter: interrupted``.
 """
 from __future__ import annotations
 
@@ -52,6 +54,10 @@ def main(argv: list[str] | None = None) -> int:
         status = args.func(args)
     except KeyboardInterrupt:
         sys.stderr.write("walter: interrupted\n")
+        hint = getattr(importlib.import_module(COMMANDS[args.command]), "on_interrupt", None)
+        line = hint(args) if hint is not None else None
+        if line:
+            sys.stderr.write(f"walter {args.command}: {line}\n")
         return 130
     except UserError as exc:  # bad input: one line; anything else is a bug with a traceback
         if os.environ.get("WALTER_DEBUG"):

@@ -6,7 +6,11 @@ headline metrics (mean ± 95 % CI over seeds).
 """
 from __future__ import annotations
 
+import shlex
 import sys
+from pathlib import Path
+
+from tools.cli.hints import command, next_commands
 
 
 def register(sub) -> None:
@@ -45,10 +49,25 @@ def run(args) -> int:
     c = result["counts"]
     print(f"{c['done']} cells done, {c['failed']} failed; wrote {args.out}/: sweep.json "
           f"sweep.png cells/")
+    done = [cell["name"] for cell in result["cells"] if cell["status"] == "done"]
+    rows = [(command("replay", f"{args.out}/cells/{done[0]}"), "a cell's recording")] if done else []
+    if sweep.command == "train" and done:
+        rows.append((f"{command('compare')} {shlex.quote(args.out)}/cells/*",
+                     "behaviour and estimates of every cell"))
+    if rows:
+        print(next_commands(rows))
     for cell in result["cells"]:
         if cell["status"] == "failed":
             print(f"failed: {cell['name']}: {cell['error']}", file=sys.stderr)
     return 1 if c["failed"] else 0
+
+
+def on_interrupt(args) -> str | None:
+    """After Ctrl-C / SIGTERM: how to continue, once the sweep folder exists."""
+    if not (Path(args.out) / "spec.json").is_file():
+        return None
+    return ("finished cells are kept; continue with: "
+            f"{command('sweep', args.spec, '--out', args.out, '--resume')}")
 
 
 class _Bar:

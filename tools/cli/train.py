@@ -3,9 +3,11 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from pathlib import Path
 
 from modules.constants import MODULES
 from tools.cli.args import add_dataclass_args, dataclass_from_args
+from tools.cli.hints import command, next_commands
 from tools.experiments.train import TrainConfig, train
 from modules.errors import UserError
 
@@ -58,7 +60,19 @@ def run(args) -> int:
     print(format_table(summary))
     print(f"wrote {out}/: config.json summary.json checkpoint.npz run.rrd fig8.png fig9.png "
           "learning.png" + (" trajectories.parquet" if summary["config"].get("trajectories") else ""))
+    print(next_commands([(command("replay", out), "the recording in the Rerun viewer"),
+                         (command("compare", out), "behaviour per task and reward estimates"),
+                         (command("train", "--resume", out, "--episodes", 2 * summary["episodes_done"]),
+                          f"the same run, on to {2 * summary['episodes_done']} episodes")]))
     return 0
+
+
+def on_interrupt(args) -> str | None:
+    """After Ctrl-C / SIGTERM: how to continue, once the run folder holds a checkpoint."""
+    out = args.resume or args.out or DEFAULT_OUT
+    if not (Path(out) / "checkpoint.npz").is_file():
+        return None
+    return f"the run is saved; continue it with: {command('train', '--resume', out)}"
 
 
 def _f(x, fmt="{:.3f}") -> str:
