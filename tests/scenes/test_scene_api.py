@@ -65,10 +65,23 @@ def test_load_rejects_unknown_presets_and_options_with_the_allowed_names():
 
 
 def _readme_environment_snippets() -> list[str]:
-    text = README.read_text()
-    section = text[text.index("### Environments"):]
-    section = section[:section.index("\n## ")]
-    return re.findall(r"```python\n(.*?)```", section, flags=re.S)
+    """The python blocks of the "Environments" section: in docs/scenes.md once the README
+    is split into pages, in README.md before."""
+    for path in (README.parent / "docs" / "scenes.md", README):
+        text = path.read_text() if path.exists() else ""
+        level, section, fenced = 0, [], False
+        for line in text.splitlines(keepends=True):
+            fenced ^= line.startswith("```")
+            head = None if fenced else re.match(r"(#+) (.*?)\s*$", line)
+            if head and level and len(head.group(1)) <= level:
+                break                      # the next section of the same or a higher level
+            if head and head.group(2) == "Environments":
+                level = len(head.group(1))
+            if level:
+                section.append(line)
+        if level:
+            return re.findall(r"```python\n(.*?)```", "".join(section), flags=re.S)
+    raise AssertionError("no 'Environments' section in docs/scenes.md or README.md")
 
 
 def test_readme_environment_snippets_run(capsys):
