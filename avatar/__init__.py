@@ -1,7 +1,8 @@
 """The avatar: dm_control's CMU humanoid walking kinematically, and its cameras.
 
 ``avatar.walker`` (``Avatar``, ``AvatarConfig``, ``StepInfo``), ``avatar.gait`` (pure
-gait-phase -> joint angles), ``avatar.camera`` (``EgoCamera``, third-person and top-down
+gait-phase -> joint angles), ``avatar.kinematics`` (pure root motion, ``AvatarConfig``),
+``avatar.puppet`` (the walker alone, posing recorded skeletons), ``avatar.camera`` (``EgoCamera``, third-person and top-down
 renders, fast render settings), ``avatar.floor_scene`` (a floor + props test world).
 """
 import os
@@ -10,6 +11,13 @@ import os
 # chosen before dm_control / mujoco pick a GL backend. An explicit MUJOCO_GL wins.
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-from avatar.walker import Avatar, AvatarConfig, StepInfo  # noqa: E402
-
 __all__ = ["Avatar", "AvatarConfig", "StepInfo"]
+
+
+def __getattr__(name: str):
+    """``avatar.Avatar`` etc., imported on first use: ``avatar.kinematics`` stays MuJoCo-free."""
+    if name in __all__:
+        from avatar import walker  # noqa: PLC0415
+
+        return getattr(walker, name)
+    raise AttributeError(f"module 'avatar' has no attribute {name!r}")

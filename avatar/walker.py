@@ -22,53 +22,13 @@ from dm_control import mjcf
 from dm_control.locomotion.walkers import cmu_humanoid
 
 from avatar import gait
+from avatar.kinematics import UPRIGHT_QUAT, AvatarConfig, advance_root
 from modules.frames import wrap_angle
 
 WALKER_GEOM_GROUP = 2
 """Geom group of every walker geom; the egocentric render disables it (and group 1)."""
-UPRIGHT_QUAT = np.array([0.859, 1.0, 1.0, 0.859]) / np.linalg.norm([0.859, 1.0, 1.0, 0.859])
-"""Root quaternion (w, x, y, z) that stands the humanoid upright facing +x."""
 _FOOT_GEOM_MARKERS = ("foot", "toes")
 _ROOT_Z_GUESS_M = 1.19  # typical root height while walking
-
-
-@dataclasses.dataclass(frozen=True, kw_only=True)
-class AvatarConfig:
-    """How the avatar walks and looks."""
-
-    speed_m_s: float = 1.3
-    """Walking speed along the heading, metres per second."""
-    step_s: float = 0.3
-    """Duration of one decision step, seconds."""
-    heading_noise_var_deg2: float = 1.0
-    """Variance of the Gaussian noise added to each heading change, deg^2."""
-    ego_pitch_deg: float = -20.0
-    """Default gaze pitch of the egocentric camera (negative = looking down), degrees."""
-    stride_period_s: float = 1.1
-    """Duration of one gait cycle (two steps), seconds."""
-    path_substeps: int = 10
-    """Number of sub-intervals of the root path returned per decision step."""
-    body_radius_m: float = 0.25
-    """Radius of the avatar's ground footprint used for intersections, metres."""
-    head_follow_fraction: float = 0.5
-    """Fraction of a gaze shift done by turning the head (the eye camera does the rest)."""
-
-    def __post_init__(self) -> None:
-        positive = ("speed_m_s", "step_s", "stride_period_s", "body_radius_m")
-        for name in positive:
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0):
-                raise ValueError(f"{name}={value!r}: must be a finite number > 0")
-        if not (math.isfinite(self.heading_noise_var_deg2) and self.heading_noise_var_deg2 >= 0):
-            raise ValueError(
-                f"heading_noise_var_deg2={self.heading_noise_var_deg2!r}: must be finite and >= 0")
-        if not -89.0 <= self.ego_pitch_deg <= 89.0:
-            raise ValueError(f"ego_pitch_deg={self.ego_pitch_deg!r}: must be in [-89, 89]")
-        if self.path_substeps < 1:
-            raise ValueError(f"path_substeps={self.path_substeps!r}: must be an integer >= 1")
-        if not 0.0 <= self.head_follow_fraction <= 1.0:
-            raise ValueError(
-                f"head_follow_fraction={self.head_follow_fraction!r}: must be in [0, 1]")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -219,15 +179,25 @@ class Avatar:
         cfg = self.config
         noise_deg = rng.normal(0.0, math.sqrt(cfg.heading_noise_var_deg2))
         actual_deg = float(heading_change_deg + noise_deg)
-        self._heading_rad = wrap_angle(self._heading_rad + math.radians(actual_deg))
-        direction = np.array([math.cos(self._heading_rad), math.sin(self._heading_rad)])
-        fractions = np.linspace(0.0, 1.0, cfg.path_substeps + 1)[:, None]
-        path = self._xy + fractions * (cfg.speed_m_s * cfg.step_s) * direction
+        heading, path, phase = advance_root(self._xy[None], np.array([self._heading_rad]),
+                                            np.array([self._phase]), np.array([actual_deg]), cfg)
+        self._heading_rad, self._phase = float(heading[0]), float(phase[0])
+        path = path[0]
         self._xy = path[-1].copy()
-        self._phase = (self._phase + cfg.step_s / cfg.stride_period_s) % 1.0
         self._amplitude = 1.0
         self.apply_pose(physics)
         return StepInfo(heading_change_deg=actual_deg, path_xy=path)
+
+    def set_state(self, physics, *, xy: np.ndarray, heading_rad: float, phase: float,
+                  amplitude: float, gaze_target: np.ndarray | None) -> None:
+        """Impose a kinematic state computed elsewhere (``scenes.kinematic``) and pose the
+        body: root ``xy`` (2,), internal heading, gait phase and amplitude, gaze target
+        (world (3,), None = look ahead). Ends with ``apply_pose``."""
+        self._xy = np.array(xy, dtype=np.float64)
+        self._heading_rad = float(heading_rad)
+        self._phase, self._amplitude = float(phase), float(amplitude)
+        self._gaze_target = None if gaze_target is None else np.array(gaze_target, float)
+        self.apply_pose(physics)
 
     def apply_pose(self, physics) -> None:
         """Impose the avatar's kinematic state on ``physics``; zero its qvel; mj_forward.

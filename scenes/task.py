@@ -41,9 +41,9 @@ from modules.constants import (ACTIONS_DEG, DEFAULT_REWARDS, MODULES, N_STATES, 
                                check_modules)
 from modules.discretize import module_state
 from scenes import layout as layout_lib
+from scenes.kinematic import FOOTPRINT_HALF_HEIGHT_M as _FOOTPRINT_HALF_HEIGHT_M
 
 _REMOVED_Z_M = -10.0
-_FOOTPRINT_HALF_HEIGHT_M = 0.9
 _HIDDEN_GROUP = 5
 
 

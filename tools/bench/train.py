@@ -48,18 +48,19 @@ def time_mode(mode: str, steps: int, scene: str = "default") -> dict:
         if state["last"] is not None:
             step_s.append(now - state["last"])
             step_cpu.append(cpu - state["cpu"])
-        if runner.ego is not None:
+        ego = getattr(runner.world, "ego", None)
+        if ego is not None:
             t0, c0 = time.perf_counter(), time.process_time()
-            runner.ego.render()
+            ego.render()
             render_s.append(time.perf_counter() - t0)
             render_cpu.append(time.process_time() - c0)
         state["last"], state["cpu"] = time.perf_counter(), time.process_time()
 
     runner = EpisodeRunner(cfg.scene, cfg.task_config, on_step=on_step)
     try:
-        runner.begin(episode_setup(cfg, agent, 0))  # warm-up (imports, GL context)
+        runner.begin([episode_setup(cfg, agent, 0)])  # warm-up (imports, GL context)
         t0, r0 = time.perf_counter(), time.process_time()
-        runner.begin(episode_setup(cfg, agent, 0))  # a timed episode start
+        runner.begin([episode_setup(cfg, agent, 0)])  # a timed episode start
         t1, reset_cpu = time.perf_counter(), time.process_time() - r0
         c0, w0 = time.process_time(), time.perf_counter()
         runner.run_episode(episode_setup(cfg, agent, 0), agent)

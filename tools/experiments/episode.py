@@ -14,13 +14,12 @@ owns the environment, the egocentric camera and the behaviour statistics, and ha
 from __future__ import annotations
 
 import dataclasses
-import math
 from collections.abc import Callable, Mapping
 from typing import Protocol
 
 import numpy as np
 
-from modules.constants import N_ACTIONS, TRUTH_KEYS
+from modules.constants import MODULES, N_ACTIONS
 from modules.perception import PerceptionConfig, make_perception
 
 
@@ -134,155 +133,169 @@ class EpisodeStart:
 
 
 class EpisodeRunner:
-    """Owns the environment; ``run_episode(setup, policy)`` plays one episode, returns its row.
+    """Plays walkway episodes: ``run_episode(setup, policy)`` one, ``run_episodes(setups,
+    policy)`` B of them in lock-step; each returns behaviour rows.
 
     ``task_config``: a ``scenes.task.TaskConfig``; ``sink``: an object with
     ``records(episode)``, ``begin_episode(EpisodeStart)``, ``log_step(StepRecord)`` (e.g.
     ``tools.recording.train.TrainSink``) or None; ``on_step(StepRecord)`` is called after every
-    decision step (tests use it to interrupt a run, benchmarks to time steps).
+    decision step of every run (tests use it to interrupt a run, benchmarks to time steps).
+
+    Which world steps the episodes: privileged and truth perception run in
+    ``worlds.KinematicWorld`` (no MuJoCo; a puppet poses the body of recorded steps), with
+    ``PerceptionBatch``; rendered perception, scenes whose props are not discs
+    (``scenes.kinematic.support_reason``) or ``world="mujoco"`` use ``worlds.MujocoWorld``
+    (one episode at a time), the reference the kinematic world is tested against.
+    ``perception="scalar"`` drives the scalar perception classes instead of the batch.
     """
 
     def __init__(self, scene, task_config, *, sink=None,
-                 on_step: Callable[[StepRecord], None] | None = None) -> None:
-        from scenes import make_env  # noqa: PLC0415
+                 on_step: Callable[[StepRecord], None] | None = None,
+                 world: str = "auto", perception: str = "auto") -> None:
+        from avatar.kinematics import AvatarConfig  # noqa: PLC0415
+        from scenes.kinematic import support_reason  # noqa: PLC0415
+        from scenes.spec import SceneSpec, load_spec  # noqa: PLC0415
 
+        if world not in ("auto", "kinematic", "mujoco") or perception not in ("auto", "scalar"):
+            raise ValueError(f"world={world!r}, perception={perception!r}: world must be auto, "
+                             "kinematic or mujoco; perception auto or scalar")
+        self.scene, self.task_config = scene, task_config
         self.sink, self.on_step = sink, on_step
-        self.env = make_env(scene, seed=0, task_config=task_config)
-        self.task = self.env.task
-        avatar_cfg = self.task.avatar.config
-        self.forward_m = avatar_cfg.speed_m_s * avatar_cfg.step_s
-        self.step_s = avatar_cfg.step_s
-        self.actions_deg = task_config.actions_deg
+        self.spec = scene if isinstance(scene, SceneSpec) else load_spec(scene)
+        self.avatar_config = AvatarConfig()
+        self.forward_m = self.avatar_config.speed_m_s * self.avatar_config.step_s
+        self.step_s = self.avatar_config.step_s
+        self.actions_deg = np.asarray(task_config.actions_deg, float)
         self.episode_steps = task_config.episode_steps
-        self.ego = None
-        self.render_fn = None
-        self._vision = None
-        self._frame = None  # (rgb, intrinsics, cam_pos_world, cam_R_world) of the last render
-        self._bodies = None
+        self.kinematic_reason = support_reason(self.spec) if world != "mujoco" else "world=mujoco"
+        if world == "kinematic" and self.kinematic_reason:
+            raise ValueError(f"world='kinematic': {self.kinematic_reason}")
+        self._world_choice, self._perception_choice = world, perception
+        self._worlds: dict[str, object] = {}
+        self.world = None
+        """The world of the last episode started (``begin``)."""
 
     def close(self) -> None:
-        self._close_ego()
-        self.env.close()
+        for world in self._worlds.values():
+            world.close()
+        self._worlds = {}
 
-    def _close_ego(self) -> None:
-        if self.ego is not None:
-            self.ego.close()
-            self.ego = None
+    def _world(self, name: str):
+        if name not in self._worlds:
+            from tools.experiments import worlds  # noqa: PLC0415
+
+            self._worlds[name] = (worlds.MujocoWorld(self.spec, self.task_config)
+                                  if name == "mujoco" else
+                                  worlds.KinematicWorld(self.spec, self.task_config,
+                                                        self.avatar_config))
+        return self._worlds[name]
 
     # --- episode start ---------------------------------------------------------------
-    def begin(self, setup: EpisodeSetup):
-        """Reset the scene and perception for ``setup``; returns the perception."""
-        self.task.set_active(setup.active)
-        self.env.random_state.seed(setup.env_seed)
-        self.env.reset()
-        self._bodies = None
-        perception = make_perception(setup.perception, setup.perception_rng)
-        if perception.renders:
-            self._make_ego()
-            perception.vision = self.vision
-        perception.reset(setup.active, {m: v for m, v in self.truth().items()
-                                        if m in setup.active})
-        return perception
+    def begin(self, setups):
+        """Reset a world and the perception for ``setups`` (one config); returns
+        (world, layouts, perception)."""
+        from modules.perception.batch import PerceptionBatch  # noqa: PLC0415
+        from tools.experiments.worlds import PerceptionList  # noqa: PLC0415
 
-    @property
-    def vision(self):
-        """The visual routines with the scene's colour classes (made on first use)."""
-        if self._vision is None:
-            from modules.vision import VisualRoutines  # noqa: PLC0415
-            from scenes.appearance import vision_config  # noqa: PLC0415
-
-            self._vision = VisualRoutines(vision_config(self.task.arena.spec))
-        return self._vision
-
-    def truth(self) -> dict[str, np.ndarray]:
-        """{module: (2,) ground truth} now (evaluation only; the truth/privileged input)."""
-        gt = self.task.ground_truth(self.env.physics)
-        return {m: np.asarray(gt[k], float) for m, k in TRUTH_KEYS.items()}
-
-    def _make_ego(self) -> None:
-        from avatar.camera import EgoCamera, apply_fast_render_settings  # noqa: PLC0415
-        from tools.experiments.render import make_render_fn  # noqa: PLC0415
-
-        self._close_ego()
-        apply_fast_render_settings(self.env.physics.model)
-        self.ego = EgoCamera(self.env.physics, self.task.avatar, width=128, height=96)
-        render = make_render_fn(self.env, self.ego)
-
-        def render_fn(*args, **kwargs):
-            frame = render(*args, **kwargs)
-            self._frame = (frame[0], frame[1], *self.ego.pose_world())
-            return frame
-        self.render_fn = render_fn
-
-    def _skeleton(self) -> tuple:
-        """(walker bodies, parent index per body) of the compiled model (cached per episode)."""
-        if self._bodies is None:
-            physics = self.env.physics
-            bodies = self.task.avatar.walker.mjcf_model.find_all("body")
-            ids = np.asarray(physics.bind(bodies).element_id)
-            where = {int(b): i for i, b in enumerate(ids)}
-            parents = np.array([where.get(int(p), -1) for p in physics.model.body_parentid[ids]])
-            self._bodies = (bodies, parents)
-        return self._bodies
+        config = setups[0].perception
+        if any(s.perception != config for s in setups):
+            raise ValueError("run_episodes: every setup needs the same perception config")
+        renders = config.mode == "rendered"
+        mujoco = renders or self._world_choice == "mujoco" or self.kinematic_reason is not None
+        if mujoco and len(setups) != 1:
+            raise ValueError(f"run_episodes: {len(setups)} runs need the kinematic world "
+                             f"({'rendered perception' if renders else self.kinematic_reason})")
+        world = self._world("mujoco" if mujoco else "kinematic")
+        layouts = world.reset(setups, renders=renders) if mujoco else world.reset(setups)
+        if renders or self._perception_choice == "scalar":
+            perception = PerceptionList([make_perception(s.perception, s.perception_rng)
+                                         for s in setups])
+        else:
+            perception = PerceptionBatch(config, [s.perception_rng for s in setups])
+        active = np.array([[m in s.active for m in MODULES] for s in setups])
+        perception.reset(active, world.truth())
+        self.world = world
+        return world, layouts, perception
 
     # --- the loop --------------------------------------------------------------------
-    def _perceive(self, perception, policy, rng):
-        physics, avatar = self.env.physics, self.task.avatar
-        ps = perception.step(policy.q_tables(),
-                             truth=None if perception.renders else self.truth(),
-                             render_fn=self.render_fn if perception.renders else None,
-                             pose_world=(avatar.xy(physics), avatar.heading_rad(physics)))
-        states = perception.states()
-        return ps, states, policy.act(states, rng)
-
     def run_episode(self, setup: EpisodeSetup, policy: Policy) -> dict:
         """Play (and, if the policy learns, learn) one episode; returns its behaviour row."""
-        perception = self.begin(setup)
-        episode, steps = setup.episode, setup.steps or self.episode_steps
-        log = self.sink is not None and self.sink.records(episode)
-        if log:
-            self.sink.begin_episode(EpisodeStart(
-                episode=episode, step=episode * self.episode_steps,
-                layout=self.task.arena.layout, skeleton_parents=self._skeleton()[1],
-                step_s=self.step_s))
-        stats = EpisodeStats(setup.active, self.task.arena.layout)
-        rng = setup.policy_rng
-        ps, states, action = self._perceive(perception, policy, rng)
-        for t in range(steps):
-            timestep = self.env.step(np.int64(action))
-            G = float(timestep.reward)
-            individual = self.task.module_rewards
-            stats.add(self.task, ps, G)
-            if log or self.on_step is not None:
-                record = self._record(episode, t, ps, states, action, G, individual,
-                                      perception, policy, full=log)
-                if log:  # before the next perception step: its frame is still this step's
-                    self.sink.log_step(record)
-            perception.predict_motion(math.radians(self.actions_deg[action]), self.forward_m)
-            next_ps, next_states, next_action = self._perceive(perception, policy, rng)
-            policy.learn(states, action, G, individual, next_states, next_action)
-            ps, states, action = next_ps, next_states, next_action
-            if self.on_step is not None:
-                self.on_step(record)
-        return stats.row(episode, self.task)
+        return self.run_episodes([setup], policy, sinks=[self.sink])[0]
 
-    def _record(self, episode, t, ps, states, action, G, individual, perception, policy, *,
+    def run_episodes(self, setups, policy, sinks=None) -> list[dict]:
+        """Play B episodes in lock-step (DESIGN.md loop) with a batched policy
+        (``modules.agent_batch.AgentBatch``, ``worlds.PolicyList``) or, for B = 1, a
+        ``Policy``; ``sinks``: one per run (or None). Returns B behaviour rows."""
+        from tools.experiments.worlds import PolicyList  # noqa: PLC0415
+
+        setups = list(setups)
+        steps = {s.steps or self.episode_steps for s in setups}
+        if len(steps) != 1:
+            raise ValueError(f"run_episodes: the setups ask for {sorted(steps)} steps")
+        steps = steps.pop()
+        if not hasattr(policy, "q_batch"):
+            policy = PolicyList([policy] if len(setups) == 1 else policy)
+        sinks = list(sinks or [None] * len(setups))
+        world, layouts, perception = self.begin(setups)
+        policy.begin_episode()
+        logs = [sink is not None and sink.records(s.episode) for sink, s in zip(sinks, setups)]
+        for b in np.flatnonzero(logs):
+            sinks[b].begin_episode(EpisodeStart(
+                episode=setups[b].episode, step=setups[b].episode * self.episode_steps,
+                layout=layouts[b], skeleton_parents=world.skeleton_parents(),
+                step_s=self.step_s))
+        stats = EpisodeStats([s.active for s in setups], layouts)
+        rngs = [s.policy_rng for s in setups]
+        records = any(logs) or self.on_step is not None
+        ps, states, actions, pose = self._perceive(world, perception, policy, rngs)
+        for t in range(steps):
+            out = world.step(actions)
+            stats.add(out, ps.fixated)
+            if records:
+                rows = [self._record(setups[b], t, ps, pose, states, actions, out, world,
+                                     perception, policy, b, full=logs[b])
+                        for b in range(len(setups))]
+                for b in np.flatnonzero(logs):  # before the next perception step: its frame
+                    sinks[b].log_step(rows[b])  # is still this step's
+            perception.predict_motion(np.radians(self.actions_deg[actions]), self.forward_m)
+            next_ps, next_states, next_actions, pose = self._perceive(world, perception,
+                                                                      policy, rngs)
+            policy.learn(states, actions, out.G, out.rewards, next_states, next_actions)
+            ps, states, actions = next_ps, next_states, next_actions
+            if self.on_step is not None:
+                for row in rows:
+                    self.on_step(row)
+        return [stats.row(b, s.episode) for b, s in enumerate(setups)]
+
+    def _perceive(self, world, perception, policy, rngs):
+        pose = world.pose()
+        renders = perception.renders
+        q = policy if getattr(perception, "takes_policy", False) else policy.q_batch()
+        ps = perception.step(q, truth=None if renders else world.truth(),
+                             render_fn=world.render_fn if renders else None, pose_world=pose)
+        states = perception.states()
+        return ps, states, policy.act(states, rngs), pose
+
+    def _record(self, setup, t, ps, pose, states, actions, out, world, perception, policy, b, *,
                 full: bool) -> StepRecord:
-        physics, task, avatar = self.env.physics, self.task, self.task.avatar
-        hits = task.last_hits
-        body_xyz = np.asarray(physics.bind(self._skeleton()[0]).xpos).copy() if full else None
+        xy, heading = world.pose()
+        hits = out.hits(b)
+        action = int(actions[b])
+        state = {m: int(s) for m, s in zip(MODULES, states[b].tolist()) if s >= 0}
+        body_xyz, head_xyz = world.body(b) if full else (None, None)
         return StepRecord(
-            episode=episode, t=t, step=episode * self.episode_steps + t, perception=ps,
-            states=dict(states), action=int(action),
-            heading_change_deg=float(task.last_step_info.heading_change_deg), G=G,
-            individual=dict(individual), litter_removed=tuple(hits["litter"]),
-            obstacles_hit=tuple(hits["obstacle"]), on_walkway=bool(task.last_on_walkway),
-            avatar_xy=avatar.xy(physics), heading_rad=avatar.heading_rad(physics),
-            head_xyz=avatar.head_xyz(physics), beliefs=perception.beliefs(),
-            q_tables=policy.q_tables(), body_xyz=body_xyz,
-            r_hat={m: float(tab[states[m], action]) for m, tab in policy.r_hat_tables().items()}
+            episode=setup.episode, t=t, step=setup.episode * self.episode_steps + t,
+            perception=ps.record(b, pose_world=(pose[0][b], float(pose[1][b]))),
+            states=state, action=action,
+            heading_change_deg=float(out.heading_change_deg[b]), G=float(out.G[b]),
+            individual=dict(zip(MODULES, map(float, out.rewards[b]))),
+            litter_removed=tuple(hits["litter"]), obstacles_hit=tuple(hits["obstacle"]),
+            on_walkway=bool(out.on_walkway[b]), avatar_xy=xy[b], heading_rad=float(heading[b]),
+            head_xyz=head_xyz, beliefs=perception.beliefs(b), q_tables=policy.q_tables(b),
+            body_xyz=body_xyz,
+            r_hat={m: float(tab[state[m], action]) for m, tab in policy.r_hat_tables(b).items()}
             if full else None,
-            frame=self._frame if (full and perception.renders) else None)
+            frame=world.frame if (full and perception.renders) else None)
 
 
 NEAR_M = 1.0
@@ -293,50 +306,64 @@ can be compared."""
 
 
 class EpisodeStats:
-    """Per-episode behaviour metrics (evaluation only)."""
+    """Per-episode behaviour metrics of B runs (evaluation only).
 
-    def __init__(self, active, layout) -> None:
-        self.active = tuple(active)
-        self.start_xy = np.asarray(layout.start_xy, float).copy()
-        self.obstacle_xy = np.asarray(layout.obstacle_xy, float).reshape(-1, 2)
-        self.obstacle_min_m = np.full(len(self.obstacle_xy), np.inf)
-        self.G = 0.0
-        self.litter = 0
-        self.obstacle_steps = 0
-        self.obstacles_hit: set[int] = set()
-        self.on_walkway = 0
+    ``add(outcome, fixated)`` after every step (``scenes.kinematic.StepOutcome``, fixated
+    module index per run, -1 none); ``row(b, episode)`` at the end.
+    """
+
+    def __init__(self, active, layouts) -> None:
+        from scenes.kinematic import _pad  # noqa: PLC0415
+
+        self.active = [tuple(a) for a in active]
+        self.start_xy = np.stack([np.asarray(lay.start_xy, float) for lay in layouts])
+        self.obstacle_xy, valid = _pad([np.asarray(lay.obstacle_xy, float).reshape(-1, 2)
+                                        for lay in layouts])
+        self.n_obstacles = valid.sum(axis=1)
+        self.obstacle_min_m = np.full(valid.shape, np.inf)
+        self._valid = valid
+        B = len(layouts)
+        self.G = np.zeros(B)
+        self.litter = np.zeros(B, int)
+        self.obstacle_steps = np.zeros(B, int)
+        self.obstacles_hit = np.zeros(valid.shape, bool)
+        self.on_walkway = np.zeros(B, int)
         self.steps = 0
-        self.path_m = 0.0
-        self.fixations: dict[str, int] = {}
+        self.path_m = np.zeros(B)
+        self.end_xy = self.start_xy.copy()
+        self.fixations = np.zeros((B, len(MODULES) + 1), int)   # last column: none
 
-    def add(self, task, ps, G) -> None:
-        hits = task.last_hits
-        self.G += G
-        self.litter += len(hits["litter"])
-        self.obstacle_steps += bool(hits["obstacle"])
-        self.obstacles_hit.update(hits["obstacle"])
-        path = task.last_step_info.path_xy
-        if len(self.obstacle_xy):
-            d = np.linalg.norm(path[:, None, :] - self.obstacle_xy[None], axis=2).min(axis=0)
-            np.minimum(self.obstacle_min_m, d, out=self.obstacle_min_m)
-        self.path_m += float(np.linalg.norm(path[-1] - path[0]))
-        self.on_walkway += task.last_on_walkway
+    def add(self, out, fixated) -> None:
+        self.G += out.G
+        self.litter += out.litter_hit.sum(axis=1)
+        self.obstacle_steps += out.obstacle_hit.any(axis=1)
+        self.obstacles_hit |= out.obstacle_hit
+        path = out.path
+        if self.obstacle_xy.shape[1]:
+            d = np.linalg.norm(path[:, :, None, :] - self.obstacle_xy[:, None], axis=3).min(axis=1)
+            np.minimum(self.obstacle_min_m, np.where(self._valid, d, np.inf),
+                       out=self.obstacle_min_m)
+        step = path[:, -1] - path[:, 0]
+        self.path_m += np.sqrt(np.vecdot(step, step))   # = np.linalg.norm of each row
+        self.end_xy = path[:, -1].copy()
+        self.on_walkway += out.on_walkway
         self.steps += 1
-        name = ps.fixated or "none"
-        self.fixations[name] = self.fixations.get(name, 0) + 1
+        self.fixations[np.arange(len(fixated)), np.asarray(fixated)] += 1
 
-    def row(self, episode: int, task) -> dict:
-        end_xy = task.last_step_info.path_xy[-1]
-        near = int((self.obstacle_min_m < NEAR_M).sum())
+    def row(self, b: int, episode: int) -> dict:
+        near = int((self.obstacle_min_m[b] < NEAR_M).sum())
+        hit = int(self.obstacles_hit[b].sum())
+        n = max(self.steps, 1)
+        names = list(MODULES) + ["none"]
         return {
-            "episode": episode, "active": list(self.active), "return_G": self.G,
-            "litter_collected": self.litter, "obstacle_hit_steps": self.obstacle_steps,
-            "obstacles_hit": len(self.obstacles_hit),
-            "obstacles_passed_near": near,
-            "obstacle_hit_fraction": len(self.obstacles_hit) / near if near else None,
-            "on_walkway_fraction": self.on_walkway / max(self.steps, 1),
-            "distance_walked_m": self.path_m,
-            "net_displacement_m": float(np.linalg.norm(end_xy - self.start_xy)),
-            "fixation_shares": {k: v / max(self.steps, 1) for k, v in
-                                sorted(self.fixations.items())},
+            "episode": episode, "active": list(self.active[b]), "return_G": float(self.G[b]),
+            "litter_collected": int(self.litter[b]),
+            "obstacle_hit_steps": int(self.obstacle_steps[b]),
+            "obstacles_hit": hit, "obstacles_passed_near": near,
+            "obstacle_hit_fraction": hit / near if near else None,
+            "on_walkway_fraction": int(self.on_walkway[b]) / n,
+            "distance_walked_m": float(self.path_m[b]),
+            "net_displacement_m": float(np.linalg.norm(self.end_xy[b] - self.start_xy[b])),
+            "fixation_shares": {k: int(c) / n for k, c in
+                                sorted(zip(names, self.fixations[b].tolist())) if c},
         }

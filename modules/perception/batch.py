@@ -1,0 +1,357 @@
+"""Privileged and truth perception of B runs at once, pure numpy.
+
+``PerceptionBatch`` is ``modules.perception.core.Perception`` (privileged mode, every gaze
+scheduler) and ``modules.perception.truth.GroundTruthPerception`` vectorised over runs:
+the trackers' filterpy arithmetic (predict, gate, Joseph-form update), the Eq. 11 gaze
+losses and the discretisation, with arrays (B, 3, ...) indexed [run, module] in MODULES
+order. Every run keeps its own Generator and draws from it exactly the numbers, in the
+order, that the scalar classes draw, so run b of a batch is bit-identical to the scalar
+perception of that run (tests/modules/test_perception_batch.py) — and to itself in any
+other batch. What that takes:
+
+* 2×2 products, solves, inverses and Choleskys go through ``np.matmul`` / ``np.linalg``
+  on stacks (numpy calls BLAS/LAPACK per matrix, as the scalar code does: BLAS fuses
+  multiply-adds, so a hand-written 2×2 product would differ in the last bit), 1-D dot
+  products through ``np.vecdot``;
+* the two per-step squares the scalar code takes of a Python / numpy scalar (``x ** 2`` is
+  the C library's pow there, not x·x) are taken the same way;
+* the draws of one step are merged into one call per run (numpy's Generator fills arrays
+  sequentially): measurement noise, the efference-copy noise of ``predict_motion`` and the
+  next step's gaze samples.
+
+Inactive modules occupy their slot with a lost tracker that nothing reads.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from modules.constants import MODULES
+from modules.discretize import object_state, walkway_state
+from modules.frames import ground_to_world, wrap_angle
+from modules.perception.core import OBJECT_CENTRE_Z_M, PerceptionConfig, PerceptionStep
+from modules.perception.gaze import _TIE_TOL
+from modules.perception.tracking import wrap
+from modules.perception.measurement import Measurement
+
+_W = MODULES.index("walkway")
+_OBJ = slice(0, 2)
+assert MODULES[_OBJ] == ("litter", "obstacle") and _W == 2  # slots: objects, then walkway
+_EYE = np.eye(2)
+
+
+def _states(samples: np.ndarray) -> np.ndarray:
+    """(..., 3, n, 2) per-module values (distance, angle) / (offset, heading) → states."""
+    out = np.empty(samples.shape[:-1], int)
+    out[..., _OBJ, :] = object_state(np.maximum(samples[..., _OBJ, :, 0], 0.0),
+                                     samples[..., _OBJ, :, 1])
+    out[..., _W, :] = walkway_state(samples[..., _W, :, 0], samples[..., _W, :, 1])
+    return out
+
+
+def _polar(xy: np.ndarray) -> np.ndarray:
+    """(..., 2) ground points → (..., 2) (distance, angle), as ObjectTracker.polar."""
+    return np.stack([np.hypot(xy[..., 0], xy[..., 1]), np.arctan2(xy[..., 1], xy[..., 0])], -1)
+
+
+def _rot(theta: np.ndarray) -> np.ndarray:
+    c, s = np.cos(theta), np.sin(theta)
+    return np.stack([np.stack([c, -s], -1), np.stack([s, c], -1)], -2)
+
+
+def _sym(cov: np.ndarray) -> np.ndarray:
+    return 0.5 * (cov + np.swapaxes(cov, -1, -2))
+
+
+def _pow2(values: np.ndarray) -> np.ndarray:
+    """x ** 2 of scalars (C pow), as the scalar trackers compute it per step."""
+    return np.array([v ** 2 for v in values.ravel().tolist()]).reshape(values.shape)
+
+
+class BatchStep:
+    """What one perception step did in each run; ``record(b)`` = run b's PerceptionStep."""
+
+    def __init__(self, owner: "PerceptionBatch", fixated: np.ndarray, extras: dict) -> None:
+        self.fixated = fixated
+        """(B,) module index fixated per run (MODULES order), -1 for none (truth mode)."""
+        self._owner, self._extras = owner, extras
+
+    def record(self, b: int, pose_world=None) -> PerceptionStep:
+        """Run b's ``PerceptionStep``; pose_world (xy (2,), heading) fills target_world_xyz."""
+        return self._owner._record(self, b, pose_world)
+
+
+class PerceptionBatch:
+    """Privileged / truth perception of B runs (module docstring); same protocol as
+    ``modules.perception.PerceptionModel`` with arrays: states (B, 3), -1 = inactive."""
+
+    renders = False
+
+    def __init__(self, config: PerceptionConfig, rngs) -> None:
+        if config.mode not in ("privileged", "truth"):
+            raise ValueError(f"mode={config.mode!r}: PerceptionBatch does privileged and truth")
+        self.config, self.mode, self.rngs = config, config.mode, list(rngs)
+        self.B = len(self.rngs)
+        self.tc = config.tracker_config()
+        self._n = config.n_samples if config.gaze == "uncertainty" else 0
+        c, t = config, self.tc
+        self._turn_noise = np.deg2rad(c.noise * c.turn_sd_deg)
+        self._fwd_noise = c.noise * c.forward_sd_frac
+        self._k_turn = np.deg2rad(t.turn_sd_deg) ** 2
+        self._drift = t.drift_sd_m_per_m**2
+        self._drift_step = t.drift_sd_m_per_step**2
+        self._offset_drift = t.offset_sd_m_per_m**2
+        self._bend = np.deg2rad(t.bend_sd_deg_per_m) ** 2
+        self._walk_sd = c.noise * np.array([c.offset_sd_m, np.deg2rad(c.heading_sd_deg)])
+        self._angle_sd = c.noise * np.deg2rad(c.angle_sd_deg)
+        prior_p = np.stack([np.eye(2) * t.prior_sd_m**2] * 2 + [np.diag(np.square(t.walkway_prior_sd))])
+        self._prior_x = np.array([t.prior_xy_m, t.prior_xy_m, [0.0, 0.0]], float)
+        self._prior_p = _sym(prior_p)
+
+    # --- episode start ---------------------------------------------------------------
+    def reset(self, active, truth: np.ndarray) -> None:
+        """New episodes: active (B, 3) bool; truth (B, 3, 2) — each active module starts
+        from one noisy measurement of it (privileged), or is the truth (truth mode)."""
+        self.active = np.asarray(active, bool).reshape(self.B, len(MODULES))
+        self._names = [np.flatnonzero(a) for a in self.active]
+        self._truth = np.array(truth, float)
+        if self.mode == "truth":
+            return
+        self.x = np.broadcast_to(self._prior_x, (self.B, 3, 2)).copy()
+        self.P = np.broadcast_to(self._prior_p, (self.B, 3, 2, 2)).copy()
+        self.lost = np.ones((self.B, 3), bool)
+        self._turn = np.zeros(self.B, int)
+        finite = np.isfinite(self._truth).all(axis=2) & self.active
+        draws = [rng.standard_normal(2 * int(f.sum()) + self._sample_count(b))
+                 for b, (rng, f) in enumerate(zip(self.rngs, finite))]
+        for i in range(len(MODULES)):   # one reset measurement per module, in module order
+            offset = 2 * finite[:, :i].sum(axis=1)
+            normals = np.array([d[o:o + 2] if f else np.zeros(2)
+                                for d, o, f in zip(draws, offset.tolist(), finite[:, i])])
+            z, cov, _ = self._measure(i, np.where(finite[:, i, None], self._truth[:, i], 0.0),
+                                      normals)
+            self._fuse(i, finite[:, i], z, cov)
+        self._set_samples(draws, 2 * finite.sum(axis=1))
+
+    def _sample_count(self, b: int) -> int:
+        return 2 * self._n * len(self._names[b])
+
+    def _set_samples(self, draws, offsets) -> None:
+        """Gaze samples (B, 3, n, 2) of the next step from each run's draw (after offset)."""
+        if not self._n:
+            return
+        self._normals = np.zeros((self.B, 3, self._n, 2))
+        for b, (d, o) in enumerate(zip(draws, np.asarray(offsets).tolist())):
+            names = self._names[b]
+            self._normals[b, names] = d[o:o + self._sample_count(b)].reshape(len(names), self._n, 2)
+
+    # --- measurements and the Kalman update ----------------------------------------------
+    def _measure(self, i: int, value: np.ndarray, normals: np.ndarray):
+        """Privileged measurement of module i per run: (B, 2) state-frame points and their
+        (B, 2, 2) covariances (``Perception._privileged`` then the tracker's conversion)."""
+        c = self.config
+        if i == _W:
+            sd = np.broadcast_to(self._walk_sd, value.shape)
+        else:
+            sd = np.stack([c.noise * (c.distance_sd_m + c.distance_sd_frac * value[:, 0]),
+                           np.full(len(value), self._angle_sd)], -1)
+        z = value + sd * normals
+        if i != _W:
+            z[:, 0] = np.abs(z[:, 0])
+        z[:, 1] = wrap_angle(z[:, 1])
+        var = np.maximum(sd, 1e-4) ** 2
+        cov = np.zeros((len(value), 2, 2))
+        cov[:, 0, 0], cov[:, 1, 1] = var[:, 0], var[:, 1]
+        if i == _W:
+            return z, cov + 1e-12 * _EYE, (z, cov)
+        d, a = z[:, 0], z[:, 1]
+        co, si = np.cos(a), np.sin(a)
+        jac = np.stack([np.stack([co, -d * si], -1), np.stack([si, d * co], -1)], -2)
+        point = np.stack([d * co, d * si], -1)
+        cov_xy = np.matmul(np.matmul(jac, cov), np.swapaxes(jac, -1, -2))
+        return point, cov_xy + 1e-12 * _EYE, (z, cov)
+
+    def _fuse(self, i: int, seen: np.ndarray, z: np.ndarray, r: np.ndarray) -> None:
+        """``_Tracker._fuse`` of module i's tracker in the runs where ``seen``."""
+        if not seen.any():
+            return
+        rows = np.flatnonzero(seen)
+        x, P, lost, z, r = self.x[rows, i], self.P[rows, i], self.lost[rows, i], z[rows], r[rows]
+        y = z - x
+        if i == _W:
+            y[:, 1] = wrap(y[:, 1])
+        s = P + r
+        mahal = np.vecdot(y, np.linalg.solve(s, y[..., None])[..., 0])
+        reinit = lost | (mahal > self.tc.gate_chi2)
+        new_x, new_p = z.copy(), _sym(r + 1e-9 * _EYE)
+        keep = ~reinit
+        if keep.any():  # filterpy KalmanFilter.update with H = I (its products by I are exact)
+            xk, pk, rk = x[keep], P[keep], r[keep]
+            yk = (xk + y[keep]) - xk
+            gain = np.matmul(pk, np.linalg.inv(pk + rk))
+            xu = xk + np.matmul(gain, yk[..., None])[..., 0]
+            i_kh = _EYE - gain
+            pu = (np.matmul(np.matmul(i_kh, pk), np.swapaxes(i_kh, -1, -2))
+                  + np.matmul(np.matmul(gain, rk), np.swapaxes(gain, -1, -2)))
+            if i == _W:
+                xu[:, 1] = wrap(xu[:, 1])
+            new_x[keep], new_p[keep] = xu, pu
+        self.x[rows, i], self.P[rows, i] = new_x, new_p
+        self.lost[rows, i] = False
+
+    # --- one decision step -----------------------------------------------------------
+    def step(self, q: np.ndarray, *, truth: np.ndarray, render_fn=None,
+             pose_world=None) -> BatchStep:
+        """Gaze, measure, fuse (``Perception.step``). q: (B, 3, 441, 5) Q tables (rows of
+        inactive modules unused); truth: (B, 3, 2) ground truth now."""
+        del render_fn, pose_world
+        self._truth = np.array(truth, float)
+        if self.mode == "truth":
+            return BatchStep(self, np.full(self.B, -1), {})
+        losses = None
+        if self.config.gaze == "uncertainty":
+            fixated, losses = self._choose_uncertainty(q)
+        elif self.config.gaze == "round-robin":
+            fixated = np.array([n[t % len(n)] for n, t in zip(self._names, self._turn.tolist())])
+            self._turn += 1
+        else:
+            fixated = np.array([n[int(rng.integers(len(n)))] for n, rng in
+                                zip(self._names, self.rngs)])
+        rows = np.arange(self.B)
+        value = self._truth[rows, fixated]
+        seen = np.isfinite(value).all(axis=1)
+        draws = [rng.standard_normal(2 * int(s) + 2 + self._sample_count(b))
+                 for b, (rng, s) in enumerate(zip(self.rngs, seen.tolist()))]
+        normals = np.array([d[:2] if s else np.zeros(2) for d, s in zip(draws, seen)])
+        self._motion_normals = np.array([d[2 * int(s):2 * int(s) + 2] for d, s in zip(draws, seen)])
+        extras = {"target_state": self.x[rows, fixated].copy(), "losses": losses,
+                  "seen": seen, "measurement": {}}
+        for i in range(len(MODULES)):
+            here = fixated == i
+            if here.any():
+                z, cov, raw = self._measure(i, np.where((here & seen)[:, None], value, 0.0),
+                                            normals)
+                self._fuse(i, here & seen, z, cov)
+                extras["measurement"][i] = raw
+        self._set_samples(draws, 2 * seen.astype(int) + 2)
+        return BatchStep(self, fixated, extras)
+
+    def _choose_uncertainty(self, q: np.ndarray):
+        """Eq. 11 losses (B, 3) (-inf where inactive) and the fixated module per run."""
+        chol = np.linalg.cholesky(self.P + 1e-12 * _EYE)
+        pts = self.x[:, :, None, :] + np.matmul(self._normals, np.swapaxes(chol, -1, -2))
+        vals = pts.copy()
+        vals[:, _OBJ] = _polar(pts[:, _OBJ])
+        vals[:, _W, :, 1] = wrap(pts[:, _W, :, 1])
+        samples = _states(vals)                                         # (B, 3, n)
+        rows = np.arange(self.B)[:, None, None]
+        per_sample = q[rows, np.arange(3)[None, :, None], samples]       # (B, 3, n, 5)
+        if self.config.expectation == "samples":
+            q_e = per_sample.mean(axis=2)
+        else:
+            q_e = q[np.arange(self.B)[:, None], np.arange(3)[None], self._mean_states()]
+        q_e = np.where(self.active[..., None], q_e, 0.0)
+        total = q_e.sum(axis=1)                                         # (B, 5)
+        baseline = total.max(axis=1)
+        best = np.max(per_sample + (total[:, None] - q_e)[:, :, None, :], axis=3)
+        losses = np.where(self.active, best.mean(axis=2) - baseline[:, None], -np.inf)
+        top = losses >= losses.max(axis=1, keepdims=True) - _TIE_TOL
+        fixated = np.argmax(top, axis=1)
+        for b in np.flatnonzero(top.sum(axis=1) > 1):   # ties: the scalar gaze's rng.choice
+            fixated[b] = int(self.rngs[b].choice(np.flatnonzero(top[b])))
+        return fixated, losses
+
+    def _mean_states(self) -> np.ndarray:
+        """(B, 3) states of the belief means (``Perception.states``), -1 where inactive."""
+        vals = self.x.copy()
+        vals[:, _OBJ] = _polar(self.x[:, _OBJ])
+        return _states(vals[:, :, None, :])[..., 0]
+
+    def predict_motion(self, turn_rad: np.ndarray, forward_m: float) -> None:
+        """Propagate every tracker with each run's noisy efference copy (B,) of the turn."""
+        if self.mode == "truth":
+            return
+        normals = self._motion_normals
+        turn = np.asarray(turn_rad, float) + self._turn_noise * normals[:, 0]
+        fwd = float(forward_m) * (1.0 + self._fwd_noise * normals[:, 1])
+        self._predict_objects(turn, fwd)
+        self._predict_walkway(turn, fwd)
+
+    def _predict_objects(self, turn: np.ndarray, fwd: np.ndarray) -> None:
+        t = self.tc
+        f = np.abs(fwd)
+        rot = _rot(-turn)[:, None]                                        # (B, 1, 2, 2)
+        x, P = self.x[:, _OBJ], self.P[:, _OBJ]
+        p = np.matmul(rot, x[..., None])[..., 0]
+        perp = np.stack([-p[..., 1], p[..., 0]], -1)
+        q = self._k_turn * (perp[..., :, None] * perp[..., None, :])
+        q[..., 0, 0] += _pow2(t.forward_sd_frac * f)[:, None]
+        q = q + _EYE * (self._drift * f + self._drift_step)[:, None, None, None]
+        x0 = x[..., 0]
+        new_x = p + np.stack([-fwd, 0.0 * fwd], -1)[:, None]
+        new_p = 1.0 * np.matmul(np.matmul(rot, P), np.swapaxes(rot, -1, -2)) + q
+        crossed = (x0 >= -t.behind_m) & (-t.behind_m > new_x[..., 0])
+        picked = np.zeros_like(crossed)
+        picked[:, MODULES.index("litter")] = (np.hypot(new_x[:, 0, 0], new_x[:, 0, 1])
+                                              < t.pickup_radius_m)
+        lost = self.lost[:, _OBJ] | crossed | picked
+        self.x[:, _OBJ] = np.where(lost[..., None], self._prior_x[_OBJ], new_x)
+        self.P[:, _OBJ] = np.where(lost[..., None, None], self._prior_p[_OBJ], new_p)
+        self.lost[:, _OBJ] = lost
+
+    def _predict_walkway(self, turn: np.ndarray, fwd: np.ndarray) -> None:
+        t = self.tc
+        o, h = self.x[:, _W, 0], self.x[:, _W, 1]
+        h2 = h + turn
+        fc = fwd * np.cos(h2)
+        jac = np.zeros((self.B, 2, 2))
+        jac[:, 0, 0], jac[:, 0, 1], jac[:, 1, 1] = 1.0, fc, 1.0
+        g = np.stack([fc, np.ones(self.B)], -1)
+        q = self._k_turn * (g[:, :, None] * g[:, None, :])
+        q[:, 0, 0] += (_pow2(np.sin(h2) * t.forward_sd_frac * fwd)
+                       + self._offset_drift * np.abs(fwd))
+        q[:, 1, 1] += self._bend * np.abs(fwd)
+        self.P[:, _W] = 1.0 * np.matmul(np.matmul(jac, self.P[:, _W]),
+                                        np.swapaxes(jac, -1, -2)) + q
+        self.x[:, _W, 0] = o + fwd * np.sin(h2)
+        self.x[:, _W, 1] = wrap(h2)
+
+    # --- reading the beliefs -----------------------------------------------------------
+    def states(self) -> np.ndarray:
+        """(B, 3) module states 0..440 of the active modules, -1 for inactive ones."""
+        if self.mode == "truth":
+            s = _states(self._truth[:, :, None, :])[..., 0]
+        else:
+            s = self._mean_states()
+        return np.where(self.active, s, -1)
+
+    def beliefs(self, b: int) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+        """Run b's {module: (mean (2,), covariance (2, 2))} (``Perception.beliefs``)."""
+        if self.mode == "truth":
+            return {MODULES[i]: (self._truth[b, i].copy(), np.zeros((2, 2)))
+                    for i in self._names[b]}
+        return {MODULES[i]: (self.x[b, i].copy(), self.P[b, i].copy()) for i in self._names[b]}
+
+    def _record(self, step: BatchStep, b: int, pose_world) -> PerceptionStep:
+        i = int(step.fixated[b])
+        if i < 0:
+            return PerceptionStep()
+        ex = step._extras
+        mean = ex["target_state"][b]
+        if i == _W:
+            offset, heading = mean
+            tangent = np.array([np.cos(-heading), np.sin(-heading)])
+            left = np.array([-tangent[1], tangent[0]])
+            p = -offset * left + self.config.look_ahead_m * tangent
+            target = np.array([p[0], p[1], 0.0])
+        else:
+            target = np.array([mean[0], mean[1], OBJECT_CENTRE_Z_M])
+        if ex["seen"][b]:
+            z, cov = ex["measurement"][i]
+            m = Measurement(value=z[b].copy(), covariance=cov[b].copy(), seen=True)
+        else:
+            m = Measurement.not_seen(reason="no object")
+        losses = {} if ex["losses"] is None else {
+            MODULES[k]: float(ex["losses"][b, k]) for k in self._names[b]}
+        world = None if pose_world is None else ground_to_world(target, *pose_world)
+        return PerceptionStep(fixated=MODULES[i], measurement=m, target_ground_xyz=target,
+                              target_world_xyz=world, losses=losses)

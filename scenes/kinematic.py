@@ -1,0 +1,316 @@
+"""The walkway world without MuJoCo: B episodes stepped together, pure numpy.
+
+In privileged and truth perception nothing looks at the body: the avatar's root moves
+kinematically (``avatar.kinematics``), the scene is a ``scenes.layout.Layout`` and the
+rewards need only which props the footprint touched. ``KinematicWalkway`` computes all
+of that for B independent episodes at once (B = 1 for one run), exactly as
+``scenes.task.WalkwayTask`` does with MuJoCo:
+
+* the same random streams: the environment seed feeds a ``RandomState`` whose first draw
+  seeds the layout and whose second seeds the heading noise (composer's reset order);
+* the same root path: ``avatar.kinematics.advance_root``, the heading MuJoCo would
+  report: ``avatar.kinematics.body_heading``;
+* the footprint (vertical cylinder of radius ``body_radius_m``, 0 .. 1.8 m) tested at
+  every path point against every geom of the props — here as 2-D disc tests, which is
+  exact for the vertical cylinders (and spheres) the prop templates are made of
+  (``prop_discs`` refuses anything else; ``support_reason`` says why);
+* rewards (Eq. 12): litter ``litter_reward`` per object touched (then removed),
+  obstacle ``obstacle_reward`` for a step touching none, walkway ``walkway_reward`` for a
+  step ending on it; G = the sum over the ACTIVE modules;
+* ground truth: the ``scenes.layout`` conventions (nearest present litter / obstacle
+  within the object field, walkway offset and heading), vectorised over runs with the
+  arithmetic of ``scenes.layout`` so the values are bit-identical.
+
+MuJoCo's distance query and the disc test can disagree only when the footprint grazes
+a prop within ~1e-8 m (MuJoCo's convex solver is not exact there); the equivalence test
+(tests/scenes/test_kinematic_equivalence.py) counts such cases.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+
+from avatar.kinematics import advance_root, body_heading
+from modules.constants import MODULES
+from modules.frames import wrap_angle
+from scenes import layout as layout_lib
+
+FOOTPRINT_HALF_HEIGHT_M = 0.9
+"""Half height of the avatar's footprint cylinder (it stands on the ground: 0 .. 1.8 m)."""
+_ORIENTATION_ATTRS = ("quat", "euler", "axisangle", "xyaxes", "zaxis", "fromto")
+
+
+class UnsupportedProp(ValueError):
+    """A prop template whose geoms are not vertical cylinders / spheres placed by pos."""
+
+
+@dataclasses.dataclass(frozen=True)
+class PropDiscs:
+    """The ground discs of one prop template's geoms that can touch the footprint."""
+
+    offsets: np.ndarray
+    """(g, 2) disc centres relative to the prop's ground position, metres."""
+    radii: np.ndarray
+    """(g,) disc radii, metres."""
+
+
+def _floats(text: str | None, default) -> np.ndarray:
+    return np.array(default if text is None else [float(v) for v in text.split()], float)
+
+
+def prop_discs(template: str | Path, footprint_height_m: float = 2 * FOOTPRINT_HALF_HEIGHT_M
+               ) -> PropDiscs:
+    """Discs of the geoms of an MJCF prop template (``assets/templates/litter.xml``).
+
+    Supported: geoms of type cylinder (vertical) or sphere, placed by ``pos`` in the
+    worldbody or in bodies placed by ``pos`` only; no defaults classes, no rotations.
+    Geoms that cannot reach the footprint's height range are dropped. Raises
+    ``UnsupportedProp`` naming what is not supported.
+    """
+    root = ET.parse(template).getroot()
+    if root.find("default") is not None or root.find("include") is not None:
+        raise UnsupportedProp(f"{template}: <default>/<include> elements")
+    offsets, radii = [], []
+
+    def walk(element, base: np.ndarray) -> None:
+        for child in element:
+            if child.tag not in ("body", "geom"):
+                continue
+            bad = [a for a in (*_ORIENTATION_ATTRS, "class", "childclass") if a in child.attrib]
+            if bad:
+                raise UnsupportedProp(f"{template}: {child.tag} {child.get('name')!r} has {bad[0]}")
+            pos = base + _floats(child.get("pos"), [0.0, 0.0, 0.0])
+            if child.tag == "body":
+                walk(child, pos)
+                continue
+            kind, size = child.get("type", "sphere"), _floats(child.get("size"), [])
+            if kind == "cylinder" and size.size >= 2:
+                lo, hi = pos[2] - size[1], pos[2] + size[1]
+            elif kind == "sphere" and size.size >= 1:
+                if not 0.0 <= pos[2] <= footprint_height_m:
+                    raise UnsupportedProp(f"{template}: sphere {child.get('name')!r} centre "
+                                          "outside the footprint's height range")
+                lo = hi = pos[2]
+            else:
+                raise UnsupportedProp(f"{template}: geom {child.get('name')!r} of type {kind!r}")
+            if hi >= 0.0 and lo <= footprint_height_m:
+                offsets.append(pos[:2])
+                radii.append(size[0])
+
+    walk(root.find("worldbody") if root.find("worldbody") is not None else root, np.zeros(3))
+    return PropDiscs(offsets=np.array(offsets, float).reshape(-1, 2), radii=np.array(radii, float))
+
+
+def support_reason(spec) -> str | None:
+    """None if ``spec``'s props can be simulated without MuJoCo, else why not."""
+    try:
+        for kind in ("litter", "obstacle"):
+            prop_discs(spec.templates[kind])
+    except (UnsupportedProp, ET.ParseError, OSError) as exc:
+        return str(exc)
+    return None
+
+
+@dataclasses.dataclass(frozen=True)
+class StepOutcome:
+    """What one decision step did in each of the B runs."""
+
+    G: np.ndarray
+    """(B,) global reward of the active modules (Eq. 12)."""
+    rewards: np.ndarray
+    """(B, 3) true reward of each module (MODULES order; evaluation only)."""
+    heading_change_deg: np.ndarray
+    """(B,) applied heading change, command + noise, degrees."""
+    path: np.ndarray
+    """(B, path_substeps + 1, 2) root ground positions from the step's start to its end."""
+    on_walkway: np.ndarray
+    """(B,) bool: the step ended on the walkway."""
+    litter_hit: np.ndarray
+    """(B, max litter) bool: litter collected this step (layout index order)."""
+    obstacle_hit: np.ndarray
+    """(B, max obstacles) bool: obstacles touched this step."""
+
+    def hits(self, b: int) -> dict[str, list[int]]:
+        """Run ``b``'s touched litter / obstacle indices (``WalkwayTask.last_hits``)."""
+        return {"litter": np.flatnonzero(self.litter_hit[b]).tolist(),
+                "obstacle": np.flatnonzero(self.obstacle_hit[b]).tolist()}
+
+
+def _pad(arrays: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """(B, n_max, 2) points padded with zeros, and the (B, n_max) mask of real ones."""
+    n = max([len(a) for a in arrays] + [0])
+    out = np.zeros((len(arrays), n, 2))
+    valid = np.zeros((len(arrays), n), bool)
+    for b, a in enumerate(arrays):
+        out[b, :len(a)] = a
+        valid[b, :len(a)] = True
+    return out, valid
+
+
+def _project(centerline: np.ndarray, xy: np.ndarray):
+    """``scenes.layout._project`` of one point per run: centerline (B, n, 2), xy (B, 2) →
+    (distance (B,), signed offset (B,), segment (B,), t_raw (B,)); same arithmetic."""
+    a, seg = centerline[:, :-1], np.diff(centerline, axis=1)
+    seg_len2 = np.sum(seg**2, axis=2)
+    rel = xy[:, None, :] - a                                        # (B, m, 2)
+    t_raw = np.sum(rel * seg, axis=2) / seg_len2                    # (B, m)
+    t = np.clip(t_raw, 0.0, 1.0)
+    foot = a + t[..., None] * seg
+    d2 = np.sum((xy[:, None, :] - foot) ** 2, axis=2)
+    j = np.argmin(d2, axis=1)
+    k = np.arange(len(xy))
+    cross = seg[k, j, 0] * rel[k, j, 1] - seg[k, j, 1] * rel[k, j, 0]
+    dist = np.sqrt(d2[k, j])
+    return dist, np.where(cross >= 0, dist, -dist), j, t_raw[k, j]
+
+
+def nearest_objects(xy: np.ndarray, heading_rad: np.ndarray, objects_xy: np.ndarray,
+                    present: np.ndarray, max_abs_angle_rad: float) -> np.ndarray:
+    """``scenes.layout.nearest_object`` per run: (B, 2) [distance_m, angle_rad], (inf, 0)
+    when none. xy (B, 2), heading (B,), objects_xy (B, n, 2), present (B, n) bool."""
+    delta = objects_xy - xy[:, None, :]
+    distance = np.hypot(delta[..., 0], delta[..., 1])
+    angle = wrap_angle(np.arctan2(delta[..., 1], delta[..., 0]) - heading_rad[:, None])
+    angle = np.asarray(angle).reshape(distance.shape)
+    if max_abs_angle_rad < math.pi:
+        present = present & (np.abs(angle) <= max_abs_angle_rad)
+    distance = np.where(present, distance, np.inf)
+    out = np.zeros((len(xy), 2))
+    out[:, 0] = np.inf
+    if distance.shape[1]:
+        i = np.argmin(distance, axis=1)
+        k = np.arange(len(xy))
+        found = np.isfinite(distance[k, i])
+        out[found, 0] = distance[k, i][found]
+        out[found, 1] = angle[k, i][found]
+    return out
+
+
+class KinematicWalkway:
+    """B walkway episodes without MuJoCo (module docstring).
+
+    ``spec``: a ``scenes.spec.SceneSpec``; ``task_config``: a ``scenes.task.TaskConfig``
+    (rewards, actions, object field); ``avatar_config``: an ``avatar.kinematics.AvatarConfig``.
+    ``reset(env_seeds, active)`` starts B episodes; ``step(actions)`` plays one decision
+    step of each; ``truth()`` and ``pose()`` read the state in between.
+    """
+
+    def __init__(self, spec, task_config, avatar_config) -> None:
+        reason = support_reason(spec)
+        if reason is not None:
+            raise UnsupportedProp(reason)
+        self.spec, self.task_config, self.avatar_config = spec, task_config, avatar_config
+        self._discs = {kind: prop_discs(spec.templates[kind]) for kind in ("litter", "obstacle")}
+        self._actions_deg = np.asarray(task_config.actions_deg, float)
+        self._noise_sd_deg = math.sqrt(avatar_config.heading_noise_var_deg2)
+        self._field_rad = math.radians(task_config.object_field_deg)
+        self.B = 0
+
+    # --- episode start ---------------------------------------------------------------
+    def reset(self, env_seeds, active) -> list:
+        """Start one episode per run; env_seeds: B (4,) uint32 seeds (``EpisodeSetup``),
+        active: B tuples of module names. Returns the B layouts."""
+        self.B = len(env_seeds)
+        self.layouts, self._rngs = [], []
+        for seed in env_seeds:
+            state = np.random.RandomState(np.asarray(seed, np.uint32))
+            layout_seed = state.randint(0, 2**32, size=4)   # SidewalkArena.regenerate
+            self.layouts.append(layout_lib.generate_layout(self.spec.layout,
+                                                           np.random.default_rng(layout_seed)))
+            self._rngs.append(np.random.default_rng(state.randint(0, 2**32, size=4)))
+        self.active = np.array([[m in a for m in MODULES] for a in active], bool)
+        lengths = {len(lay.centerline) for lay in self.layouts}
+        if len(lengths) != 1:
+            raise ValueError(f"centre lines of {sorted(lengths)} vertices: a batch needs one count")
+        self._centerline = np.stack([lay.centerline for lay in self.layouts])
+        seg = np.diff(self._centerline, axis=1)
+        # walkway_pose's math.atan2 of the nearest piece (the C library's; numpy's differs)
+        self._seg_yaw = np.array([[math.atan2(s[1], s[0]) for s in run.tolist()] for run in seg])
+        self._width = np.array([lay.width_m for lay in self.layouts])
+        self.litter_xy, self._litter_valid = _pad([lay.litter_xy for lay in self.layouts])
+        self.obstacle_xy, self._obstacle_valid = _pad([lay.obstacle_xy for lay in self.layouts])
+        self.litter_present = self._litter_valid.copy()
+        self._props = {kind: self._prop_arrays(xy, self._discs[kind]) for kind, xy in
+                       (("litter", self.litter_xy), ("obstacle", self.obstacle_xy))}
+        self.xy = np.stack([np.asarray(lay.start_xy, float) for lay in self.layouts])
+        self.heading = np.array([wrap_angle(float(lay.start_heading)) for lay in self.layouts])
+        self.phase = np.zeros(self.B)
+        self.amplitude = np.zeros(self.B)
+        self._body_heading = body_heading(self.heading)
+        self._truth = None
+        return self.layouts
+
+    def _prop_arrays(self, xy: np.ndarray, discs: PropDiscs):
+        """Disc centres (B, n * g, 2) object-major and their touch radii (n * g,)."""
+        centres = (xy[:, :, None, :] + discs.offsets[None, None]).reshape(len(xy), -1, 2)
+        return centres, np.tile(discs.radii + self.avatar_config.body_radius_m, xy.shape[1])
+
+    # --- state -----------------------------------------------------------------------
+    def pose(self) -> tuple[np.ndarray, np.ndarray]:
+        """(xy (B, 2), heading (B,)): root ground positions and the body heading MuJoCo
+        reports (``Avatar.xy`` / ``Avatar.heading_rad``); copies."""
+        return self.xy.copy(), self._body_heading.copy()
+
+    def truth(self) -> np.ndarray:
+        """(B, 3, 2) ground truth per module (MODULES order; ``WalkwayTask.ground_truth``'s
+        nearest_litter, nearest_obstacle, walkway), evaluation only; a copy."""
+        if self._truth is None:
+            xy, heading = self.xy, self._body_heading
+            truth = np.empty((self.B, len(MODULES), 2))
+            truth[:, 0] = nearest_objects(xy, heading, self.litter_xy, self.litter_present,
+                                          self._field_rad)
+            truth[:, 1] = nearest_objects(xy, heading, self.obstacle_xy, self._obstacle_valid,
+                                          self._field_rad)
+            _, offset, j, _ = _project(self._centerline, xy)
+            truth[:, 2, 0] = offset
+            truth[:, 2, 1] = wrap_angle(heading - self._seg_yaw[np.arange(self.B), j])
+            self._truth = truth
+        return self._truth.copy()
+
+    def on_walkway(self, xy: np.ndarray) -> np.ndarray:
+        """(B,) bool: ``scenes.layout.on_walkway`` of one point (B, 2) per run."""
+        dist, _, j, t_raw = _project(self._centerline, xy)
+        n_seg = self._centerline.shape[1] - 1
+        beyond = ((j == 0) & (t_raw < 0)) | ((j == n_seg - 1) & (t_raw > 1))
+        return (dist <= self._width / 2) & ~beyond
+
+    # --- one decision step -----------------------------------------------------------
+    def step(self, actions) -> StepOutcome:
+        """Turn (command + N(0, var) noise), walk, touch, collect, reward (module docstring)."""
+        actions = np.asarray(actions, int).reshape(self.B)
+        if ((actions < 0) | (actions >= len(self._actions_deg))).any():
+            raise ValueError(f"actions={actions.tolist()!r}: must be integers in "
+                             f"[0, {len(self._actions_deg) - 1}]")
+        noise = np.array([rng.normal(0.0, self._noise_sd_deg) for rng in self._rngs])
+        change_deg = self._actions_deg[actions] + noise
+        self.heading, path, self.phase = advance_root(self.xy, self.heading, self.phase,
+                                                      change_deg, self.avatar_config)
+        self.amplitude[:] = 1.0
+        self.xy = path[:, -1].copy()
+        self._body_heading = body_heading(self.heading)
+        self._truth = None
+        litter_hit = self._touched("litter", path) & self.litter_present
+        obstacle_hit = self._touched("obstacle", path) & self._obstacle_valid
+        self.litter_present &= ~litter_hit
+        on = self.on_walkway(self.xy)
+        cfg = self.task_config
+        rewards = np.stack([cfg.litter_reward * litter_hit.sum(axis=1),
+                            np.where(obstacle_hit.any(axis=1), 0.0, cfg.obstacle_reward),
+                            np.where(on, cfg.walkway_reward, 0.0)], axis=1)
+        G = np.where(self.active, rewards, 0.0).sum(axis=1)
+        return StepOutcome(G=G, rewards=rewards, heading_change_deg=change_deg, path=path,
+                           on_walkway=on, litter_hit=litter_hit, obstacle_hit=obstacle_hit)
+
+    def _touched(self, kind: str, path: np.ndarray) -> np.ndarray:
+        """(B, n) bool: props of ``kind`` whose discs the footprint overlaps at a path point."""
+        centres, reach = self._props[kind]
+        n = self.litter_xy.shape[1] if kind == "litter" else self.obstacle_xy.shape[1]
+        if centres.shape[1] == 0:
+            return np.zeros((self.B, n), bool)
+        delta = path[:, :, None, :] - centres[:, None, :, :]             # (B, P, G, 2)
+        disc_hit = (np.hypot(delta[..., 0], delta[..., 1]) < reach).any(axis=1)   # (B, G)
+        return disc_hit.reshape(self.B, n, -1).any(axis=2)   # discs are object-major

@@ -1,0 +1,104 @@
+"""PerceptionBatch (B runs at once) is bit-identical to the scalar perception of each run."""
+import math
+
+import numpy as np
+import pytest
+
+from avatar.walker import AvatarConfig
+from modules.constants import ACTIONS_DEG, MODULES
+from modules.perception import PerceptionConfig, make_perception
+from modules.perception.batch import PerceptionBatch
+from scenes.kinematic import KinematicWalkway
+from scenes.spec import load_spec
+from scenes.task import TaskConfig
+
+ACTIVE = [("litter", "obstacle"), ("litter", "walkway"), ("obstacle", "walkway"), MODULES,
+          MODULES, ("litter", "walkway")]
+
+
+def _truths(steps: int, seed: int = 0):
+    """(steps, B, 3, 2) ground truth along random walks, and the (steps, B) actions."""
+    world = KinematicWalkway(load_spec("default"), TaskConfig(), AvatarConfig())
+    rng = np.random.default_rng(seed)
+    world.reset([rng.integers(0, 2**32, 4).astype(np.uint32) for _ in ACTIVE], ACTIVE)
+    truths, actions = [], []
+    for t in range(steps):
+        truths.append(world.truth())
+        acts = rng.integers(0, 5, len(ACTIVE)) if t % 3 else np.full(len(ACTIVE), 2)
+        actions.append(acts)
+        world.step(acts)
+    return np.array(truths), np.array(actions)
+
+
+def _play(cfg, runs, truths, actions, q, seeds):
+    """Scalar perception of the chosen runs: per step (fixated, states, beliefs, losses)."""
+    out = []
+    for b in runs:
+        p = make_perception(cfg, np.random.default_rng(seeds[b]))
+        p.reset(ACTIVE[b], {m: truths[0, b, i] for i, m in enumerate(MODULES) if m in ACTIVE[b]})
+        steps = []
+        for t in range(len(truths)):
+            ps = p.step({m: q[b, i] for i, m in enumerate(MODULES) if m in ACTIVE[b]},
+                        truth={m: truths[t, b, i] for i, m in enumerate(MODULES)})
+            steps.append((ps.fixated, p.states(), p.beliefs(), ps.losses,
+                          None if ps.measurement is None else ps.measurement.value))
+            p.predict_motion(math.radians(ACTIONS_DEG[actions[t, b]]), 0.39)
+        out.append(steps)
+    return out
+
+
+def _play_batch(cfg, runs, truths, actions, q, seeds):
+    batch = PerceptionBatch(cfg, [np.random.default_rng(seeds[b]) for b in runs])
+    batch.reset(np.array([[m in ACTIVE[b] for m in MODULES] for b in runs]), truths[0, runs])
+    out = [[] for _ in runs]
+    for t in range(len(truths)):
+        step = batch.step(q[runs], truth=truths[t, runs])
+        states = batch.states()
+        for k, b in enumerate(runs):
+            rec = step.record(k)
+            out[k].append((rec.fixated, {m: int(states[k, i]) for i, m in enumerate(MODULES)
+                                         if m in ACTIVE[b]}, batch.beliefs(k), rec.losses,
+                           None if rec.measurement is None else rec.measurement.value))
+        batch.predict_motion(np.radians(np.asarray(ACTIONS_DEG)[actions[t, runs]]), 0.39)
+    return out
+
+
+def _assert_same(a, b):
+    for sa, sb in zip(a, b):
+        assert sa[0] == sb[0] and sa[1] == sb[1] and sa[3] == sb[3]
+        assert (sa[4] is None) == (sb[4] is None)
+        if sa[4] is not None:
+            assert np.array_equal(sa[4], sb[4])
+        for m in sa[2]:
+            assert np.array_equal(sa[2][m][0], sb[2][m][0]) and np.array_equal(sa[2][m][1], sb[2][m][1])
+
+
+@pytest.mark.parametrize("mode, gaze, expectation", [
+    ("privileged", "uncertainty", "samples"), ("privileged", "uncertainty", "mean"),
+    ("privileged", "round-robin", "samples"), ("privileged", "random", "samples"),
+    ("truth", "uncertainty", "samples")])
+def test_batch_equals_scalar_perception_bit_for_bit(mode, gaze, expectation):
+    cfg = PerceptionConfig(mode=mode, gaze=gaze, expectation=expectation, noise=1.5)
+    truths, actions = _truths(120)
+    q = np.random.default_rng(1).uniform(0, 10, (len(ACTIVE), 3, 441, 5))
+    seeds = [100 + b for b in range(len(ACTIVE))]
+    runs = list(range(len(ACTIVE)))
+    scalar = _play(cfg, runs, truths, actions, q, seeds)
+    batch = _play_batch(cfg, runs, truths, actions, q, seeds)
+    for a, b in zip(scalar, batch):
+        _assert_same(a, b)
+    if mode == "privileged":
+        fixated = {s[0] for run in batch for s in run}
+        assert fixated == set(MODULES)
+        reacquired = sum(s[0] == "litter" for run in batch for s in run)
+        assert reacquired > 10
+
+
+def test_a_run_does_not_depend_on_its_batch():
+    cfg = PerceptionConfig(mode="privileged")
+    truths, actions = _truths(60, seed=3)
+    q = np.random.default_rng(2).uniform(0, 10, (len(ACTIVE), 3, 441, 5))
+    seeds = [7 * b for b in range(len(ACTIVE))]
+    together = _play_batch(cfg, list(range(len(ACTIVE))), truths, actions, q, seeds)
+    alone = _play_batch(cfg, [3], truths, actions, q, seeds)
+    _assert_same(together[3], alone[0])

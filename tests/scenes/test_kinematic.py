@@ -1,0 +1,110 @@
+"""The MuJoCo-free walkway world (scenes.kinematic): props as discs, rewards, ground truth."""
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from avatar.walker import AvatarConfig
+from modules.constants import MODULES
+from scenes import layout as layout_lib
+from scenes.kinematic import (KinematicWalkway, UnsupportedProp, nearest_objects, prop_discs,
+                              support_reason, _project)
+from scenes.spec import load_spec
+from scenes.task import TaskConfig
+
+SPEC = load_spec("small")
+
+
+def _template(tmp_path, body: str):
+    path = tmp_path / "prop.xml"
+    path.write_text(f"<mujoco><worldbody>{body}</worldbody></mujoco>")
+    return path
+
+
+def test_prop_discs_of_the_shipped_template():
+    discs = prop_discs(SPEC.templates["litter"])
+    np.testing.assert_array_equal(discs.offsets, [[0.0, 0.0]])
+    np.testing.assert_array_equal(discs.radii, [0.2])
+
+
+def test_prop_discs_nested_bodies_spheres_and_unreachable_geoms(tmp_path):
+    path = _template(tmp_path, '<body pos="0.1 0 0"><geom type="cylinder" size="0.1 0.2" '
+                     'pos="0 0.2 0.2"/><geom type="sphere" size="0.05" pos="0 0 1"/>'
+                     '<geom type="cylinder" size="0.3 0.1" pos="0 0 2.5"/></body>')
+    discs = prop_discs(path)
+    np.testing.assert_allclose(discs.offsets, [[0.1, 0.2], [0.1, 0.0]])
+    np.testing.assert_allclose(discs.radii, [0.1, 0.05])   # the one at 2.4-2.6 m cannot touch
+
+
+@pytest.mark.parametrize("body, why", [
+    ('<geom type="box" size="0.1 0.1 0.1"/>', "box"),
+    ('<geom type="cylinder" size="0.1 0.2" euler="90 0 0"/>', "euler"),
+    ('<geom type="capsule" fromto="0 0 0 1 0 0" size="0.1"/>', "fromto"),
+    ('<geom class="x" type="cylinder" size="0.1 0.2"/>', "class"),
+])
+def test_prop_discs_refuses_what_is_not_a_vertical_disc(tmp_path, body, why):
+    with pytest.raises(UnsupportedProp, match=why):
+        prop_discs(_template(tmp_path, body))
+    spec = dataclasses.replace(SPEC, templates={**SPEC.templates, "obstacle": tmp_path / "prop.xml"})
+    assert why in support_reason(spec)
+
+
+def test_batched_truth_is_bit_identical_to_scenes_layout():
+    rng = np.random.default_rng(0)
+    layouts = [layout_lib.generate_layout(load_spec("turns").layout, np.random.default_rng(s))
+               for s in range(3)]
+    for _ in range(40):
+        xy = np.array([lay.start_xy + rng.uniform([-2, -4], [120, 4]) for lay in layouts])
+        heading = rng.uniform(-math.pi, math.pi, 3)
+        present = [rng.random(len(lay.litter_xy)) < 0.7 for lay in layouts]
+        pts = np.zeros((3, 40, 2)); mask = np.zeros((3, 40), bool)
+        for b, lay in enumerate(layouts):
+            pts[b, :len(lay.litter_xy)] = lay.litter_xy
+            mask[b, :len(lay.litter_xy)] = present[b]
+        for field in (math.pi, math.pi / 2):
+            got = nearest_objects(xy, heading, pts, mask, field)
+            for b, lay in enumerate(layouts):
+                want = layout_lib.nearest_object(xy[b], heading[b], lay.litter_xy, present[b], field)
+                assert (got[b, 0], got[b, 1]) == want[:2]
+        dist, offset, j, t_raw = _project(np.stack([lay.centerline for lay in layouts]), xy)
+        for b, lay in enumerate(layouts):
+            d1, o1, j1, t1 = layout_lib._project(lay.centerline, xy[b][None])
+            assert (dist[b], offset[b], j[b], t_raw[b]) == (d1[0], o1[0], j1[0], t1[0])
+
+
+def _world(task=TaskConfig(), spec=SPEC):
+    return KinematicWalkway(spec, task, AvatarConfig())
+
+
+def test_reset_draws_the_layout_the_arena_would():
+    seed = np.array([1, 2, 3, 4], np.uint32)
+    world = _world()
+    layout = world.reset([seed], [MODULES])[0]
+    state = np.random.RandomState(seed)
+    want = layout_lib.generate_layout(SPEC.layout, np.random.default_rng(state.randint(0, 2**32, 4)))
+    np.testing.assert_array_equal(layout.litter_xy, want.litter_xy)
+    np.testing.assert_array_equal(world.pose()[0][0], want.start_xy)
+
+
+def test_touching_litter_pays_once_and_removes_it_obstacles_pay_per_step():
+    rewards = TaskConfig(litter_reward=3.0, obstacle_reward=0.5, walkway_reward=0.25)
+    world = _world(rewards)
+    world.reset([np.zeros(4, np.uint32)] * 2, [("litter", "obstacle"), MODULES])
+    xy = world.xy.copy()
+    heading = world.heading.copy()
+    ahead = xy + 0.39 * np.stack([np.cos(heading), np.sin(heading)], 1)   # this step's end
+    world.litter_xy[:, 0] = ahead[0]
+    world.obstacle_xy[:, 0] = ahead[0] + [0.0, 0.43]   # 0.43 m beside it: < 0.25 + 0.2
+    world._props = {k: world._prop_arrays(p, world._discs[k]) for k, p in
+                    (("litter", world.litter_xy), ("obstacle", world.obstacle_xy))}
+    world._rngs = [np.random.default_rng(0)] * 2   # (the noise moves the path by ~mm)
+    out = world.step([2, 2])
+    assert out.litter_hit[:, 0].all() and not world.litter_present[:, 0].any()
+    assert out.obstacle_hit[:, 0].all()
+    np.testing.assert_array_equal(out.rewards[:, :2], [[3.0, 0.0], [3.0, 0.0]])
+    assert out.on_walkway.all() and (out.rewards[:, 2] == 0.25).all()
+    np.testing.assert_array_equal(out.G, [3.0, 3.25])   # Eq. 12: only the active modules
+    again = world.step([2, 2])
+    assert not again.litter_hit.any() and (again.rewards[:, 0] == 0).all()
+    assert out.hits(0) == {"litter": [0], "obstacle": [0]}
