@@ -29,10 +29,9 @@ class AgentBatch:
 
     def __init__(self, agents, *, random_headings: bool = False) -> None:
         self.agents = list(agents)
-        configs = {a.config for a in self.agents}
-        if len(configs) != 1:
-            raise ValueError("AgentBatch: the agents must share one AgentConfig")
         self.config = self.agents[0].config
+        if any(a.config != self.config for a in self.agents):
+            raise ValueError("AgentBatch: the agents must share one AgentConfig")
         self.random_headings = random_headings
         self.B = len(self.agents)
         for name in _TABLES:

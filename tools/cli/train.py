@@ -8,7 +8,7 @@ from pathlib import Path
 from modules.constants import MODULES
 from tools.cli.args import add_dataclass_args, dataclass_from_args
 from tools.cli.hints import command, next_commands
-from tools.experiments.train import TrainConfig, train
+from tools.experiments.train import TrainConfig, seed_folders, train, train_seeds
 from modules.errors import UserError
 
 DEFAULT_OUT = "runs/train"
@@ -25,10 +25,15 @@ def register(sub) -> None:
     parser.add_argument("--out", default=None, help=f"output folder (default: {DEFAULT_OUT})")
     parser.add_argument("--resume", metavar="DIR", default=None,
                         help="continue the interrupted run in DIR (its config; only --episodes "
-                             "may change)")
+                             "may change); a DIR of seed-<s>/ folders (--seeds) resumes them all")
     parser.add_argument("--force", action="store_true",
                         help="start afresh in a non-empty --out, replacing the run there "
-                             "(without it a non-empty --out is refused)")
+                             "(without it a non-empty --out is refused); with --seeds, in "
+                             "each --out/seed-<s>/")
+    parser.add_argument("--seeds", metavar="S,S,...", default=None,
+                        help="independent runs of these seeds in one process, in lock-step "
+                             "(vectorised over runs in privileged/truth perception); run s "
+                             "writes --out/seed-<s>/, exactly what --seed s would write")
     parser.set_defaults(func=run)
 
 
@@ -37,7 +42,22 @@ def _given(args) -> dict:
     return {k: v for k, v in vars(args).items() if k in names}
 
 
+def _seeds(text: str | None) -> list[int] | None:
+    if text is None:
+        return None
+    try:
+        seeds = [int(t) for t in text.split(",")]
+    except ValueError:
+        raise UserError(f"--seeds {text!r}: must be comma-separated integers, e.g. 0,1,2") from None
+    if not seeds or min(seeds) < 0 or len(set(seeds)) != len(seeds):
+        raise UserError(f"--seeds {text!r}: must be distinct integers >= 0")
+    return seeds
+
+
 def run(args) -> int:
+    seeds = _seeds(args.seeds)
+    if seeds is not None and "seed" in _given(args):
+        raise UserError("--seed with --seeds: give one run's --seed or the lock-step --seeds")
     if args.resume is not None:
         if args.out is not None and args.out != args.resume:
             raise UserError(f"--out {args.out!r} with --resume {args.resume!r}: a resumed run "
@@ -51,15 +71,19 @@ def run(args) -> int:
             cfg = TrainConfig(episodes=args.episodes)  # only its episodes field is used
         if args.force:
             raise UserError("--resume with --force: a resumed run keeps its folder; drop --force")
-        summary = train(cfg, args.resume, resume=True)
         out = args.resume
+        if seeds is not None or not (Path(out) / "config.json").exists() and any(
+                (f / "config.json").exists() for f in seed_folders(out)):
+            return _report(train_seeds(cfg, seeds, out, resume=True), out)
+        summary = train(cfg, args.resume, resume=True)
     else:
         cfg = dataclass_from_args(TrainConfig, args)
         out = DEFAULT_OUT if args.out is None else args.out
+        if seeds is not None:
+            return _report(train_seeds(cfg, seeds, out, force=args.force), out)
         summary = train(cfg, out, force=args.force)
     print(format_table(summary))
-    print(f"wrote {out}/: config.json summary.json checkpoint.npz run.rrd fig8.png fig9.png "
-          "learning.png" + (" trajectories.parquet" if summary["config"].get("trajectories") else ""))
+    print(f"wrote {out}/: {_outputs(summary)}")
     print(next_commands([(command("replay", out), "the recording in the Rerun viewer"),
                          (command("compare", out), "behaviour per task and reward estimates"),
                          (command("train", "--resume", out, "--episodes", 2 * summary["episodes_done"]),
@@ -68,11 +92,48 @@ def run(args) -> int:
 
 
 def on_interrupt(args) -> str | None:
-    """After Ctrl-C / SIGTERM: how to continue, once the run folder holds a checkpoint."""
+    """After Ctrl-C / SIGTERM: how to continue, once the run folder (or, with --seeds, a
+    seed folder) holds a checkpoint."""
     out = args.resume or args.out or DEFAULT_OUT
-    if not (Path(out) / "checkpoint.npz").is_file():
+    if not (Path(out) / "checkpoint.npz").is_file() and not any(
+            (f / "checkpoint.npz").is_file() for f in seed_folders(out)):
         return None
     return f"the run is saved; continue it with: {command('train', '--resume', out)}"
+
+
+OUTPUTS = "config.json summary.json checkpoint.npz run.rrd fig8.png fig9.png learning.png"
+
+
+def _outputs(summary: dict) -> str:
+    return OUTPUTS + (" trajectories.parquet" if summary["config"].get("trajectories") else "")
+
+
+def _report(summaries: dict, out) -> int:
+    for seed, summary in summaries.items():
+        print(f"seed {seed}: " + format_table(summary))
+    print(format_over_seeds(summaries))
+    print(f"wrote {out}/seed-<s>/ for seeds {','.join(map(str, summaries))}: "
+          f"{_outputs(next(iter(summaries.values())))}")
+    folders = [str(Path(out) / f"seed-{s}") for s in summaries]
+    done = min(s["episodes_done"] for s in summaries.values())
+    print(next_commands([(command("replay", folders[0]), "one seed's recording in the Rerun viewer"),
+                         (command("compare", *folders), "behaviour and estimates, seed by seed"),
+                         (command("train", "--resume", out, "--episodes", 2 * done),
+                          f"the same runs, on to {2 * done} episodes")]))
+    return 0
+
+
+def format_over_seeds(summaries: dict) -> str:
+    """Mean r̂ on paid pairs per module over the seeds, with the 95% Student-t interval."""
+    from tools.experiments.stats import mean_ci95  # noqa: PLC0415
+
+    lines = [f"over {len(summaries)} seeds: mean r̂ on paid pairs [95% CI], configured"]
+    for m in MODULES:
+        est = mean_ci95([s["reward_estimates"][m]["mean_estimate_on_paid"]
+                         for s in summaries.values()])
+        conf = next(iter(summaries.values()))["reward_estimates"][m]["configured_reward"]
+        lines.append(f"{m:>9}  {_f(est['mean'])} ± {_f(est['ci95'])}  {conf:g}")
+    return "\n".join(lines)
 
 
 def _f(x, fmt="{:.3f}") -> str:

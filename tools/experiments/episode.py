@@ -19,7 +19,7 @@ from typing import Protocol
 
 import numpy as np
 
-from modules.constants import MODULES, N_ACTIONS
+from modules.constants import MODULES
 from modules.perception import PerceptionConfig, make_perception
 
 
@@ -37,26 +37,6 @@ class Policy(Protocol):
 
     def learn(self, states, action, G, individual, next_states, next_action):
         """One credit + SARSA step (or nothing, for a fixed policy)."""
-
-
-class RandomHeadings:
-    """Uniformly random headings (a baseline) while ``agent`` still learns from them."""
-
-    def __init__(self, agent) -> None:
-        self.agent = agent
-
-    def q_tables(self) -> dict[str, np.ndarray]:
-        return self.agent.q_tables()
-
-    def r_hat_tables(self) -> dict[str, np.ndarray]:
-        return self.agent.r_hat_tables()
-
-    def act(self, states, rng) -> int:
-        del states
-        return int(rng.integers(N_ACTIONS))
-
-    def learn(self, *args):
-        return self.agent.learn(*args)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -190,6 +170,11 @@ class EpisodeRunner:
                                                         self.avatar_config))
         return self._worlds[name]
 
+    def can_batch(self, mode: str) -> bool:
+        """Whether episodes of perception ``mode`` can run B > 1 at once (kinematic world)."""
+        return (mode != "rendered" and self._world_choice != "mujoco"
+                and self.kinematic_reason is None)
+
     # --- episode start ---------------------------------------------------------------
     def begin(self, setups):
         """Reset a world and the perception for ``setups`` (one config); returns
@@ -201,7 +186,7 @@ class EpisodeRunner:
         if any(s.perception != config for s in setups):
             raise ValueError("run_episodes: every setup needs the same perception config")
         renders = config.mode == "rendered"
-        mujoco = renders or self._world_choice == "mujoco" or self.kinematic_reason is not None
+        mujoco = not self.can_batch(config.mode)
         if mujoco and len(setups) != 1:
             raise ValueError(f"run_episodes: {len(setups)} runs need the kinematic world "
                              f"({'rendered perception' if renders else self.kinematic_reason})")
@@ -222,10 +207,12 @@ class EpisodeRunner:
         """Play (and, if the policy learns, learn) one episode; returns its behaviour row."""
         return self.run_episodes([setup], policy, sinks=[self.sink])[0]
 
-    def run_episodes(self, setups, policy, sinks=None) -> list[dict]:
+    def run_episodes(self, setups, policy, sinks=None, hooks=None) -> list[dict]:
         """Play B episodes in lock-step (DESIGN.md loop) with a batched policy
         (``modules.agent_batch.AgentBatch``, ``worlds.PolicyList``) or, for B = 1, a
-        ``Policy``; ``sinks``: one per run (or None). Returns B behaviour rows."""
+        ``Policy``; ``sinks``: one per run (or None); ``hooks``: one callable per run (or
+        None), given that run's ``StepRecord`` after every step (before ``on_step``; e.g.
+        a trajectory writer). Returns B behaviour rows."""
         from tools.experiments.worlds import PolicyList  # noqa: PLC0415
 
         setups = list(setups)
@@ -236,6 +223,7 @@ class EpisodeRunner:
         if not hasattr(policy, "q_batch"):
             policy = PolicyList([policy] if len(setups) == 1 else policy)
         sinks = list(sinks or [None] * len(setups))
+        hooks = list(hooks or [None] * len(setups))
         world, layouts, perception = self.begin(setups)
         policy.begin_episode()
         logs = [sink is not None and sink.records(s.episode) for sink, s in zip(sinks, setups)]
@@ -246,7 +234,7 @@ class EpisodeRunner:
                 step_s=self.step_s))
         stats = EpisodeStats([s.active for s in setups], layouts)
         rngs = [s.policy_rng for s in setups]
-        records = any(logs) or self.on_step is not None
+        records = any(logs) or any(h is not None for h in hooks) or self.on_step is not None
         ps, states, actions, pose = self._perceive(world, perception, policy, rngs)
         for t in range(steps):
             out = world.step(actions)
@@ -262,9 +250,12 @@ class EpisodeRunner:
                                                                       policy, rngs)
             policy.learn(states, actions, out.G, out.rewards, next_states, next_actions)
             ps, states, actions = next_ps, next_states, next_actions
-            if self.on_step is not None:
-                for row in rows:
-                    self.on_step(row)
+            if records:
+                for hook, row in zip(hooks, rows):
+                    if hook is not None:
+                        hook(row)
+                    if self.on_step is not None:
+                        self.on_step(row)
         return [stats.row(b, s.episode) for b, s in enumerate(setups)]
 
     def _perceive(self, world, perception, policy, rngs):

@@ -33,7 +33,8 @@ from modules.constants import MODULES
 from modules.perception import PerceptionConfig
 from tools.experiments import io as wio
 from tools.experiments import runstate as ts
-from tools.experiments.episode import EpisodeRunner, EpisodeSetup, RandomHeadings
+from modules.agent_batch import AgentBatch
+from tools.experiments.episode import EpisodeRunner, EpisodeSetup
 from modules.errors import UserError
 
 
@@ -205,31 +206,124 @@ def train(cfg: TrainConfig | None, out_dir, *, resume: bool = False, force: bool
     """
     option = "--resume" if resume else "--out"
     out = wio.check_out_path(out_dir, option=option)
+    if resume and force:
+        raise UserError("--resume with --force: a resumed run keeps its folder; drop --force")
     if resume:
-        if force:
-            raise UserError("--resume with --force: a resumed run keeps its folder; drop --force")
-        if not out.is_dir():
-            raise UserError(f"--resume {str(out_dir)!r}: no such run folder")
-        cfg = _resume_config(out, cfg)
-        _restore(cfg, out)   # a read-only check; read again once the folder is locked
-        from tools.recording.train import check_recording  # noqa: PLC0415
-
-        check_recording(out)
+        cfg = _check_resumable(out, cfg, option)
     elif cfg is None:
         raise UserError("train: cfg is required unless resume=True")
     check_run_inputs(cfg)
     run_dir = wio.open_run_dir(out, option=option, resume=resume, force=force, outputs=OUTPUTS,
                                hint=f"pass --resume {str(out_dir)!r} to continue the run in it, ")
     try:
-        if resume:
-            run = _restore(cfg, run_dir.path)
-        else:
-            run = _Run(cfg, run_dir.path, ModularAgent(cfg.agent, ts.init_generator(cfg.seed)))
-            wio.write_json(run.out / "config.json", run.config)
-            run.checkpoint()   # episode 0: a run killed before its first checkpoint resumes
-        return _loop(run, resume=resume, show_progress=show_progress, on_step=on_step)
+        run = _start_run(cfg, run_dir.path, resume=resume)
+        return _loop([run], resume=resume, show_progress=show_progress, on_step=on_step)[0]
     finally:
         run_dir.close()
+
+
+def _check_resumable(out: Path, cfg: TrainConfig | None, option: str) -> TrainConfig:
+    """Read-only checks of the run to resume in ``out`` (config, checkpoint, recording);
+    its config (only ``cfg.episodes`` may change it). Read again once the folder is locked."""
+    if not out.is_dir():
+        raise UserError(f"{option} {str(out)!r}: no such run folder")
+    cfg = _resume_config(out, cfg)
+    _restore(cfg, out)
+    from tools.recording.train import check_recording  # noqa: PLC0415
+
+    check_recording(out)
+    return cfg
+
+
+def _start_run(cfg: TrainConfig, out: Path, *, resume: bool) -> "_Run":
+    """The run in the locked folder ``out``: restored from its checkpoint, or fresh
+    (config.json and an episode-0 checkpoint written)."""
+    if resume:
+        return _restore(cfg, out)
+    run = _Run(cfg, out, ModularAgent(cfg.agent, ts.init_generator(cfg.seed)))
+    wio.write_json(run.out / "config.json", run.config)
+    run.checkpoint()   # episode 0: a run killed before its first checkpoint resumes
+    return run
+
+
+SEED_FOLDER = "seed-{}"
+"""The run folder of one seed of a lock-step run, inside ``--out``."""
+
+
+def seed_folder(out_dir, seed: int) -> Path:
+    """The run folder of ``seed`` in a lock-step run: ``out_dir/seed-<seed>``."""
+    return Path(out_dir) / SEED_FOLDER.format(int(seed))
+
+
+def seed_folders(out_dir) -> list[Path]:
+    """The seed-<s>/ run folders of a lock-step run in ``out_dir`` (by seed)."""
+    found = [p for p in Path(out_dir).glob(SEED_FOLDER.format("*")) if p.is_dir()
+             and p.name[len(SEED_FOLDER.format("")):].isdigit()]
+    return sorted(found, key=lambda p: int(p.name[len(SEED_FOLDER.format("")):]))
+
+
+# config fields that may differ between the runs of one lock-step set
+_PER_RUN_FIELDS = ("seed", "episodes")
+
+
+def train_seeds(cfg: TrainConfig | None, seeds, out_dir, *, resume: bool = False,
+                force: bool = False, show_progress: bool = True,
+                on_step: Callable[[int, int], None] | None = None) -> dict[int, dict]:
+    """Independent runs of ``cfg`` for each seed, in lock-step (vectorised over runs in
+    privileged / truth perception), each in its own folder ``out_dir/seed-<s>/`` with
+    exactly the outputs of ``train(replace(cfg, seed=s), out_dir/seed-<s>)``.
+
+    Every seed folder is checked before any is opened (each as ``train`` checks its
+    ``--out``: refused if non-empty unless ``force``) and then locked for the run.
+    ``resume``: continue the runs found in ``out_dir/seed-*/`` (``seeds`` None) or the
+    given seeds' folders, each from its own checkpoint (only ``cfg.episodes`` may
+    change; the runs must share every other option but the seed). Returns {seed:
+    summary.json's dict}.
+    """
+    option = "--resume" if resume else "--out"
+    out = wio.check_out_path(out_dir, option=option)
+    if resume and force:
+        raise UserError("--resume with --force: a resumed run keeps its folder; drop --force")
+    if resume:
+        if not out.is_dir():
+            raise UserError(f"--resume {str(out_dir)!r}: no such folder")
+        folders = seed_folders(out) if seeds is None else [seed_folder(out, s) for s in seeds]
+        if not folders:
+            raise UserError(f"--resume {str(out_dir)!r}: no seed-<s>/ run folders in it")
+        cfgs = [_check_resumable(f, cfg, option) for f in folders]
+        first = dataclasses.asdict(cfgs[0])
+        for f, c in zip(folders[1:], cfgs[1:]):
+            other = dataclasses.asdict(c)
+            bad = [k for k in first if k not in _PER_RUN_FIELDS and first[k] != other[k]]
+            if bad:
+                raise UserError(f"--resume {str(out_dir)!r}: {f.name}/config.json has "
+                                f"{bad[0]}={other[bad[0]]!r}, {folders[0].name}/ has "
+                                f"{first[bad[0]]!r}: lock-step runs must share all options "
+                                "but the seed and episodes")
+    else:
+        if cfg is None:
+            raise UserError("train_seeds: cfg is required unless resume=True")
+        seeds = [int(s) for s in seeds]
+        if not seeds or len(set(seeds)) != len(seeds):
+            raise UserError(f"--seeds {','.join(map(str, seeds))!r}: give distinct seeds")
+        cfgs = [dataclasses.replace(cfg, seed=s) for s in seeds]
+        folders = [seed_folder(out, s) for s in seeds]
+        hint = f"pass --resume {str(out_dir)!r} to continue the runs in it, "
+        for f in folders:
+            wio.check_new_run_dir(f, option=option, force=force, hint=hint)
+    check_run_inputs(cfgs[0])
+    run_dirs = []
+    try:
+        for f in folders:
+            run_dirs.append(wio.open_run_dir(
+                f, option=option, resume=resume, force=force, outputs=OUTPUTS,
+                hint=f"pass --resume {str(out_dir)!r} to continue the runs in it, "))
+        runs = [_start_run(c, d.path, resume=resume) for c, d in zip(cfgs, run_dirs)]
+        summaries = _loop(runs, resume=resume, show_progress=show_progress, on_step=on_step)
+    finally:
+        for d in run_dirs:
+            d.close()
+    return {run.cfg.seed: summary for run, summary in zip(runs, summaries)}
 
 
 def _restore(cfg: TrainConfig, out: Path) -> _Run:
@@ -257,10 +351,8 @@ def episode_setup(cfg: TrainConfig, agent: ModularAgent, episode: int) -> Episod
                         perception_rng=perc_rng, policy_rng=agent_rng)
 
 
-def run_training_episode(runner: EpisodeRunner, cfg: TrainConfig, agent: ModularAgent, policy,
-                         episode: int) -> dict:
-    """Play and learn one episode; its summary row (behaviour, τ, reward-estimate errors)."""
-    row = runner.run_episode(episode_setup(cfg, agent, episode), policy)
+def finish_row(row: dict, cfg: TrainConfig, agent: ModularAgent) -> dict:
+    """An episode's behaviour row plus τ and the reward-estimate errors after it."""
     row["tau"] = agent.tau
     est = reward_estimates(agent, cfg.reward_values)
     row["normalised_rms_error"] = {m: est[m]["normalised_rms_error"] for m in MODULES}
@@ -268,53 +360,80 @@ def run_training_episode(runner: EpisodeRunner, cfg: TrainConfig, agent: Modular
     return row
 
 
-def _loop(run: _Run, *, resume: bool, show_progress: bool, on_step) -> dict:
+def _groups(runner: EpisodeRunner, runs: list) -> list[list]:
+    """The runs still going, as lock-step batches (one batch unless the world renders)."""
+    live = [r for r in runs if r.next_episode < r.cfg.episodes]
+    if live and runner.can_batch(live[0].cfg.perception):
+        return [live]
+    return [[r] for r in live]
+
+
+def _loop(runs: list[_Run], *, resume: bool, show_progress: bool, on_step) -> list[dict]:
+    """Play the runs' remaining episodes, episode by episode in lock-step; write each
+    run's checkpoints, rows, summary, recording, trajectories and figures. Returns the
+    summaries."""
     from tools.figures import walkway as figs  # noqa: PLC0415
     from tools.experiments.trajectories import train_writer  # noqa: PLC0415
     from tools.recording.train import open_sink  # noqa: PLC0415
 
-    cfg, agent, start = run.cfg, run.agent, time.perf_counter()
-    bar = tqdm(total=cfg.episodes, initial=run.next_episode, desc="train", unit="ep",
-               disable=not show_progress, file=sys.stderr, dynamic_ncols=True)
-    sink = open_sink(run.out, run.config, rows=run.rows)
-    writer = train_writer(run.out, cfg, run.config, resume=resume) if cfg.trajectories else None
-
-    def step_hook(record) -> None:
-        if writer is not None:
-            writer.add(record)
-        if on_step is not None:
-            on_step(record.episode, record.t)
-    runner = EpisodeRunner(cfg.scene, cfg.task_config, sink=sink,
-                           on_step=None if writer is None and on_step is None else step_hook)
-    policy = RandomHeadings(agent) if cfg.policy == "random" else agent
-    complete = False
+    cfg, start = runs[0].cfg, time.perf_counter()
+    bar = tqdm(total=sum(r.cfg.episodes for r in runs), initial=sum(r.next_episode for r in runs),
+               desc="train", unit="ep", disable=not show_progress, file=sys.stderr,
+               dynamic_ncols=True)
+    sinks = {id(r): open_sink(r.out, r.config, rows=r.rows) for r in runs}
+    writers = {id(r): train_writer(r.out, r.cfg, r.config, resume=resume)
+               for r in runs if r.cfg.trajectories}
+    runner = EpisodeRunner(cfg.scene, cfg.task_config,
+                           on_step=None if on_step is None else
+                           (lambda record: on_step(record.episode, record.t)))
+    batches: dict[tuple, AgentBatch] = {}
     try:
         with wio.sigterm_as_interrupt():
-            for episode in range(run.next_episode, cfg.episodes):
-                snapshot = agent.state_dict()
-                try:
-                    row = run_training_episode(runner, cfg, agent, policy, episode)
-                except KeyboardInterrupt:
-                    run.checkpoint(snapshot)   # redo this episode on resume
-                    raise
-                sink.log_episode_row(episode, row)
-                run.rows.append(row)
-                run.next_episode = episode + 1
-                bar.set_postfix(G=f"{row['return_G']:.0f}", active="+".join(
-                    m[0] for m in row["active"]))
-                bar.update(1)
-                if run.next_episode % cfg.checkpoint_every == 0:
-                    run.checkpoint()
-        complete = run.next_episode >= cfg.episodes
-        run.checkpoint()
+            while groups := _groups(runner, runs):
+                for group in groups:
+                    _play_round(runner, group, batches, sinks, writers, bar)
     finally:
         bar.close()
         runner.close()
-        summary = summary_dict(run, complete=complete, elapsed_s=time.perf_counter() - start)
-        wio.write_json(run.out / "summary.json", summary)
-        if sink is not None:
-            sink.close()
-        if writer is not None:
-            writer.close(run.next_episode)
-    figs.write_all(run.out, agent, summary)
-    return summary
+        summaries = []
+        for r in runs:
+            summaries.append(summary_dict(r, complete=r.next_episode >= r.cfg.episodes,
+                                          elapsed_s=time.perf_counter() - start))
+            wio.write_json(r.out / "summary.json", summaries[-1])
+            sinks[id(r)].close()
+            if id(r) in writers:
+                writers[id(r)].close(r.next_episode)
+    for r, summary in zip(runs, summaries):
+        figs.write_all(r.out, r.agent, summary)
+    return summaries
+
+
+def _play_round(runner, group: list[_Run], batches: dict, sinks: dict, writers: dict,
+                bar) -> None:
+    """One episode of every run in ``group``, played together."""
+    key = tuple(id(r) for r in group)
+    if key not in batches:   # a new set of runs (one finished): restack their tables
+        batches.clear()
+        batches[key] = AgentBatch([r.agent for r in group],
+                                  random_headings=group[0].cfg.policy == "random")
+    batch = batches[key]
+    snapshots = [r.agent.state_dict() for r in group]
+    setups = [episode_setup(r.cfg, r.agent, r.next_episode) for r in group]
+    hooks = [writers[id(r)].add if id(r) in writers else None for r in group]
+    try:
+        rows = runner.run_episodes(setups, batch, sinks=[sinks[id(r)] for r in group],
+                                   hooks=hooks)
+    except KeyboardInterrupt:
+        for r, snapshot in zip(group, snapshots):
+            r.checkpoint(snapshot)   # redo this episode on resume
+        raise
+    batch.write_back()
+    for r, row in zip(group, rows):
+        row = finish_row(row, r.cfg, r.agent)
+        sinks[id(r)].log_episode_row(r.next_episode, row)
+        r.rows.append(row)
+        r.next_episode += 1
+        bar.set_postfix(G=f"{row['return_G']:.0f}", active="+".join(m[0] for m in row["active"]))
+        bar.update(1)
+        if r.next_episode % r.cfg.checkpoint_every == 0 or r.next_episode >= r.cfg.episodes:
+            r.checkpoint()
