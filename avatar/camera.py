@@ -93,6 +93,26 @@ class EgoCamera:
         self.width, self.height = width, height
         self.depth_enabled, self.segmentation_enabled = depth, segmentation
 
+    def reload_model(self) -> None:
+        """Re-upload what the GL context baked from the model at creation (planes are
+        tessellated at their size then) after the model was changed in place, e.g. a
+        ground plane resized for a new layout (``scenes.pooled``). Keeps the EGL context
+        (~20 ms instead of a new renderer's ~100 ms)."""
+        r = self._renderer
+        gl, mjr = getattr(r, "_gl_context", None), getattr(r, "_mjr_context", None)
+        if gl is None or mjr is None:   # another mujoco.Renderer layout: make a new one
+            self._renderer.close()
+            self._renderer = mujoco.Renderer(self._physics.model.ptr, height=self.height,
+                                             width=self.width)
+            fast_scene_flags(self._renderer)
+            return
+        gl.make_current()
+        mjr.free()
+        r._mjr_context = mujoco.MjrContext(self._physics.model.ptr,
+                                           mujoco.mjtFontScale.mjFONTSCALE_150.value)
+        mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN.value, r._mjr_context)
+        r._mjr_context.readDepthMap = mujoco.mjtDepthMap.mjDEPTH_ZEROFAR
+
     def _update(self) -> None:
         self._renderer.update_scene(self._physics.data.ptr, camera=self._camera_id,
                                     scene_option=self._option)

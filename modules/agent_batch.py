@@ -101,10 +101,13 @@ class AgentBatch:
         rows = np.arange(self.B)[:, None]
         q = self.q[rows, np.arange(len(MODULES))[None], np.maximum(states, 0)]   # (B, 3, 5)
         q_sum = np.where(self.active[..., None], q, 0.0).sum(axis=1)
-        probs = np.empty_like(q_sum)
-        for tau in np.unique(self.tau):
-            rows_tau = self.tau == tau
-            probs[rows_tau] = softmax_probs(q_sum[rows_tau], float(tau))
+        if (self.tau == self.tau[0]).all():   # lock-step runs share their episode index
+            probs = softmax_probs(q_sum, float(self.tau[0]))
+        else:
+            probs = np.empty_like(q_sum)
+            for tau in np.unique(self.tau):
+                rows_tau = self.tau == tau
+                probs[rows_tau] = softmax_probs(q_sum[rows_tau], float(tau))
         uniforms = np.array([rng.random(1)[0] for rng in rngs])
         return sample_actions(probs, uniforms)
 

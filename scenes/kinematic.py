@@ -37,7 +37,7 @@ import numpy as np
 from avatar.kinematics import advance_root, body_heading
 from modules.constants import MODULES
 from modules.frames import wrap_angle
-from scenes import layout as layout_lib
+from scenes import fastlayout, layout as layout_lib
 
 FOOTPRINT_HALF_HEIGHT_M = 0.9
 """Half height of the avatar's footprint cylinder (it stands on the ground: 0 .. 1.8 m)."""
@@ -170,23 +170,23 @@ def _project(centerline: np.ndarray, xy: np.ndarray):
 
 def nearest_objects(xy: np.ndarray, heading_rad: np.ndarray, objects_xy: np.ndarray,
                     present: np.ndarray, max_abs_angle_rad: float) -> np.ndarray:
-    """``scenes.layout.nearest_object`` per run: (B, 2) [distance_m, angle_rad], (inf, 0)
-    when none. xy (B, 2), heading (B,), objects_xy (B, n, 2), present (B, n) bool."""
-    delta = objects_xy - xy[:, None, :]
+    """``scenes.layout.nearest_object`` per run and kind: (B, K, 2) [distance_m, angle_rad],
+    (inf, 0) when none. xy (B, 2), heading (B,), objects_xy (B, K, n, 2), present (B, K, n)."""
+    delta = objects_xy - xy[:, None, None, :]
     distance = np.hypot(delta[..., 0], delta[..., 1])
-    angle = wrap_angle(np.arctan2(delta[..., 1], delta[..., 0]) - heading_rad[:, None])
+    angle = wrap_angle(np.arctan2(delta[..., 1], delta[..., 0]) - heading_rad[:, None, None])
     angle = np.asarray(angle).reshape(distance.shape)
     if max_abs_angle_rad < math.pi:
         present = present & (np.abs(angle) <= max_abs_angle_rad)
     distance = np.where(present, distance, np.inf)
-    out = np.zeros((len(xy), 2))
-    out[:, 0] = np.inf
-    if distance.shape[1]:
-        i = np.argmin(distance, axis=1)
-        k = np.arange(len(xy))
-        found = np.isfinite(distance[k, i])
-        out[found, 0] = distance[k, i][found]
-        out[found, 1] = angle[k, i][found]
+    out = np.zeros(distance.shape[:2] + (2,))
+    out[..., 0] = np.inf
+    if distance.shape[2]:
+        i = np.argmin(distance, axis=2)[..., None]
+        nearest = np.take_along_axis(distance, i, axis=2)[..., 0]
+        found = np.isfinite(nearest)
+        out[found, 0] = nearest[found]
+        out[found, 1] = np.take_along_axis(angle, i, axis=2)[..., 0][found]
     return out
 
 
@@ -219,7 +219,7 @@ class KinematicWalkway:
         for seed in env_seeds:
             state = np.random.RandomState(np.asarray(seed, np.uint32))
             layout_seed = state.randint(0, 2**32, size=4)   # SidewalkArena.regenerate
-            self.layouts.append(layout_lib.generate_layout(self.spec.layout,
+            self.layouts.append(fastlayout.generate_layout(self.spec.layout,
                                                            np.random.default_rng(layout_seed)))
             self._rngs.append(np.random.default_rng(state.randint(0, 2**32, size=4)))
         self.active = np.array([[m in a for m in MODULES] for a in active], bool)
@@ -234,20 +234,39 @@ class KinematicWalkway:
         self.litter_xy, self._litter_valid = _pad([lay.litter_xy for lay in self.layouts])
         self.obstacle_xy, self._obstacle_valid = _pad([lay.obstacle_xy for lay in self.layouts])
         self.litter_present = self._litter_valid.copy()
-        self._props = {kind: self._prop_arrays(xy, self._discs[kind]) for kind, xy in
-                       (("litter", self.litter_xy), ("obstacle", self.obstacle_xy))}
+        n = max(self.litter_xy.shape[1], self.obstacle_xy.shape[1])
+        self._objects = np.zeros((self.B, 2, n, 2))   # litter, obstacles, padded to one n
+        self._objects[:, 0, :self.litter_xy.shape[1]] = self.litter_xy
+        self._objects[:, 1, :self.obstacle_xy.shape[1]] = self.obstacle_xy
+        self._present = np.zeros((self.B, 2, n), bool)
+        self._present[:, 1, :self.obstacle_xy.shape[1]] = self._obstacle_valid
+        self._set_discs()
         self.xy = np.stack([np.asarray(lay.start_xy, float) for lay in self.layouts])
         self.heading = np.array([wrap_angle(float(lay.start_heading)) for lay in self.layouts])
         self.phase = np.zeros(self.B)
         self.amplitude = np.zeros(self.B)
         self._body_heading = body_heading(self.heading)
         self._truth = None
+        self._projection = _project(self._centerline, self.xy)
         return self.layouts
 
-    def _prop_arrays(self, xy: np.ndarray, discs: PropDiscs):
-        """Disc centres (B, n * g, 2) object-major and their touch radii (n * g,)."""
-        centres = (xy[:, :, None, :] + discs.offsets[None, None]).reshape(len(xy), -1, 2)
-        return centres, np.tile(discs.radii + self.avatar_config.body_radius_m, xy.shape[1])
+    def _set_discs(self) -> None:
+        """Disc centres (B, G, 2) of all props, object-major, litter first; their touch
+        radii (G,) and, per disc, its kind (0 litter, 1 obstacle) and object index."""
+        centres, reach, kind, owner = [], [], [], []
+        for k, (xy, discs) in enumerate(((self.litter_xy, self._discs["litter"]),
+                                         (self.obstacle_xy, self._discs["obstacle"]))):
+            n, g = xy.shape[1], len(discs.radii)
+            centres.append((xy[:, :, None, :] + discs.offsets[None, None]).reshape(self.B, -1, 2))
+            reach.append(np.tile(discs.radii + self.avatar_config.body_radius_m, n))
+            kind.append(np.full(n * g, k))
+            owner.append(np.repeat(np.arange(n), g))
+        self._centres = np.concatenate(centres, axis=1)
+        self._reach = np.concatenate(reach)
+        self._disc_kind, self._disc_owner = np.concatenate(kind), np.concatenate(owner)
+        stride = self.avatar_config.speed_m_s * self.avatar_config.step_s
+        # a disc farther than this from a step's start cannot be touched during the step
+        self._near = stride + self._reach + 1e-6
 
     # --- state -----------------------------------------------------------------------
     def pose(self) -> tuple[np.ndarray, np.ndarray]:
@@ -261,19 +280,18 @@ class KinematicWalkway:
         if self._truth is None:
             xy, heading = self.xy, self._body_heading
             truth = np.empty((self.B, len(MODULES), 2))
-            truth[:, 0] = nearest_objects(xy, heading, self.litter_xy, self.litter_present,
-                                          self._field_rad)
-            truth[:, 1] = nearest_objects(xy, heading, self.obstacle_xy, self._obstacle_valid,
-                                          self._field_rad)
-            _, offset, j, _ = _project(self._centerline, xy)
+            self._present[:, 0, :self.litter_xy.shape[1]] = self.litter_present
+            truth[:, :2] = nearest_objects(xy, heading, self._objects, self._present,
+                                           self._field_rad)
+            _, offset, j, _ = self._projection
             truth[:, 2, 0] = offset
             truth[:, 2, 1] = wrap_angle(heading - self._seg_yaw[np.arange(self.B), j])
             self._truth = truth
         return self._truth.copy()
 
-    def on_walkway(self, xy: np.ndarray) -> np.ndarray:
-        """(B,) bool: ``scenes.layout.on_walkway`` of one point (B, 2) per run."""
-        dist, _, j, t_raw = _project(self._centerline, xy)
+    def on_walkway(self) -> np.ndarray:
+        """(B,) bool: ``scenes.layout.on_walkway`` of the avatars' positions."""
+        dist, _, j, t_raw = self._projection
         n_seg = self._centerline.shape[1] - 1
         beyond = ((j == 0) & (t_raw < 0)) | ((j == n_seg - 1) & (t_raw > 1))
         return (dist <= self._width / 2) & ~beyond
@@ -293,10 +311,12 @@ class KinematicWalkway:
         self.xy = path[:, -1].copy()
         self._body_heading = body_heading(self.heading)
         self._truth = None
-        litter_hit = self._touched("litter", path) & self.litter_present
-        obstacle_hit = self._touched("obstacle", path) & self._obstacle_valid
+        self._projection = _project(self._centerline, self.xy)
+        litter_hit, obstacle_hit = self._touched(path)
+        litter_hit &= self.litter_present
+        obstacle_hit &= self._obstacle_valid
         self.litter_present &= ~litter_hit
-        on = self.on_walkway(self.xy)
+        on = self.on_walkway()
         cfg = self.task_config
         rewards = np.stack([cfg.litter_reward * litter_hit.sum(axis=1),
                             np.where(obstacle_hit.any(axis=1), 0.0, cfg.obstacle_reward),
@@ -305,12 +325,20 @@ class KinematicWalkway:
         return StepOutcome(G=G, rewards=rewards, heading_change_deg=change_deg, path=path,
                            on_walkway=on, litter_hit=litter_hit, obstacle_hit=obstacle_hit)
 
-    def _touched(self, kind: str, path: np.ndarray) -> np.ndarray:
-        """(B, n) bool: props of ``kind`` whose discs the footprint overlaps at a path point."""
-        centres, reach = self._props[kind]
-        n = self.litter_xy.shape[1] if kind == "litter" else self.obstacle_xy.shape[1]
-        if centres.shape[1] == 0:
-            return np.zeros((self.B, n), bool)
-        delta = path[:, :, None, :] - centres[:, None, :, :]             # (B, P, G, 2)
-        disc_hit = (np.hypot(delta[..., 0], delta[..., 1]) < reach).any(axis=1)   # (B, G)
-        return disc_hit.reshape(self.B, n, -1).any(axis=2)   # discs are object-major
+    def _touched(self, path: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(B, n_litter), (B, n_obstacle) bool: props whose discs the footprint overlaps
+        at a path point (every point tested against the discs near the step's start)."""
+        litter = np.zeros(self.litter_xy.shape[:2], bool)
+        obstacle = np.zeros(self.obstacle_xy.shape[:2], bool)
+        if not self._centres.shape[1]:
+            return litter, obstacle
+        start = path[:, 0, None, :] - self._centres                    # (B, G, 2)
+        b, g = np.nonzero(np.hypot(start[..., 0], start[..., 1]) < self._near)
+        if b.size:
+            delta = path[b] - self._centres[b, g][:, None, :]           # (K, P, 2)
+            hit = (np.hypot(delta[..., 0], delta[..., 1]) < self._reach[g][:, None]).any(axis=1)
+            b, g = b[hit], g[hit]
+            kind, owner = self._disc_kind[g], self._disc_owner[g]
+            litter[b[kind == 0], owner[kind == 0]] = True
+            obstacle[b[kind == 1], owner[kind == 1]] = True
+        return litter, obstacle

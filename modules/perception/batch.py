@@ -120,65 +120,65 @@ class PerceptionBatch:
         self.P = np.broadcast_to(self._prior_p, (self.B, 3, 2, 2)).copy()
         self.lost = np.ones((self.B, 3), bool)
         self._turn = np.zeros(self.B, int)
+        self._n_samples = [2 * self._n * len(n) for n in self._names]
         finite = np.isfinite(self._truth).all(axis=2) & self.active
-        draws = [rng.standard_normal(2 * int(f.sum()) + self._sample_count(b))
-                 for b, (rng, f) in enumerate(zip(self.rngs, finite))]
+        draws = [rng.standard_normal(2 * int(f.sum()) + k)
+                 for rng, f, k in zip(self.rngs, finite, self._n_samples)]
+        rows = np.arange(self.B)
         for i in range(len(MODULES)):   # one reset measurement per module, in module order
             offset = 2 * finite[:, :i].sum(axis=1)
             normals = np.array([d[o:o + 2] if f else np.zeros(2)
                                 for d, o, f in zip(draws, offset.tolist(), finite[:, i])])
-            z, cov, _ = self._measure(i, np.where(finite[:, i, None], self._truth[:, i], 0.0),
+            module = np.full(self.B, i)
+            z, cov, _ = self._measure(module, np.where(finite[:, i, None], self._truth[:, i], 0.0),
                                       normals)
-            self._fuse(i, finite[:, i], z, cov)
+            self._fuse(rows[finite[:, i]], module[finite[:, i]], z[finite[:, i]],
+                       cov[finite[:, i]])
         self._set_samples(draws, 2 * finite.sum(axis=1))
-
-    def _sample_count(self, b: int) -> int:
-        return 2 * self._n * len(self._names[b])
 
     def _set_samples(self, draws, offsets) -> None:
         """Gaze samples (B, 3, n, 2) of the next step from each run's draw (after offset)."""
         if not self._n:
             return
         self._normals = np.zeros((self.B, 3, self._n, 2))
-        for b, (d, o) in enumerate(zip(draws, np.asarray(offsets).tolist())):
+        for b, (d, o, k) in enumerate(zip(draws, np.asarray(offsets).tolist(), self._n_samples)):
             names = self._names[b]
-            self._normals[b, names] = d[o:o + self._sample_count(b)].reshape(len(names), self._n, 2)
+            self._normals[b, names] = d[o:o + k].reshape(len(names), self._n, 2)
 
     # --- measurements and the Kalman update ----------------------------------------------
-    def _measure(self, i: int, value: np.ndarray, normals: np.ndarray):
-        """Privileged measurement of module i per run: (B, 2) state-frame points and their
-        (B, 2, 2) covariances (``Perception._privileged`` then the tracker's conversion)."""
+    def _measure(self, module: np.ndarray, value: np.ndarray, normals: np.ndarray):
+        """Privileged measurements of ``module`` (B,) per run: (B, 2) state-frame points,
+        their (B, 2, 2) covariances (``Perception._privileged`` then the tracker's
+        conversion), and the raw (value, covariance) of ``Measurement``."""
         c = self.config
-        if i == _W:
-            sd = np.broadcast_to(self._walk_sd, value.shape)
-        else:
-            sd = np.stack([c.noise * (c.distance_sd_m + c.distance_sd_frac * value[:, 0]),
+        walk = (module == _W)[:, None]
+        sd_obj = np.stack([c.noise * (c.distance_sd_m + c.distance_sd_frac * value[:, 0]),
                            np.full(len(value), self._angle_sd)], -1)
+        sd = np.where(walk, self._walk_sd, sd_obj)
         z = value + sd * normals
-        if i != _W:
-            z[:, 0] = np.abs(z[:, 0])
+        z[:, 0] = np.where(walk[:, 0], z[:, 0], np.abs(z[:, 0]))
         z[:, 1] = wrap_angle(z[:, 1])
         var = np.maximum(sd, 1e-4) ** 2
         cov = np.zeros((len(value), 2, 2))
         cov[:, 0, 0], cov[:, 1, 1] = var[:, 0], var[:, 1]
-        if i == _W:
-            return z, cov + 1e-12 * _EYE, (z, cov)
         d, a = z[:, 0], z[:, 1]
         co, si = np.cos(a), np.sin(a)
-        jac = np.stack([np.stack([co, -d * si], -1), np.stack([si, d * co], -1)], -2)
+        jac = np.empty((len(value), 2, 2))
+        jac[:, 0, 0], jac[:, 0, 1], jac[:, 1, 0], jac[:, 1, 1] = co, -d * si, si, d * co
         point = np.stack([d * co, d * si], -1)
         cov_xy = np.matmul(np.matmul(jac, cov), np.swapaxes(jac, -1, -2))
-        return point, cov_xy + 1e-12 * _EYE, (z, cov)
+        return (np.where(walk, z, point), np.where(walk[..., None], cov, cov_xy) + 1e-12 * _EYE,
+                (z, cov))
 
-    def _fuse(self, i: int, seen: np.ndarray, z: np.ndarray, r: np.ndarray) -> None:
-        """``_Tracker._fuse`` of module i's tracker in the runs where ``seen``."""
-        if not seen.any():
+    def _fuse(self, rows: np.ndarray, module: np.ndarray, z: np.ndarray, r: np.ndarray) -> None:
+        """``_Tracker._fuse`` of tracker ``module[k]`` of run ``rows[k]`` with the point z[k]
+        of covariance r[k] (re-initialise if lost or outside the gate, else update)."""
+        if not rows.size:
             return
-        rows = np.flatnonzero(seen)
-        x, P, lost, z, r = self.x[rows, i], self.P[rows, i], self.lost[rows, i], z[rows], r[rows]
+        walk = module == _W
+        x, P, lost = self.x[rows, module], self.P[rows, module], self.lost[rows, module]
         y = z - x
-        if i == _W:
-            y[:, 1] = wrap(y[:, 1])
+        y[:, 1] = np.where(walk, wrap(y[:, 1]), y[:, 1])
         s = P + r
         mahal = np.vecdot(y, np.linalg.solve(s, y[..., None])[..., 0])
         reinit = lost | (mahal > self.tc.gate_chi2)
@@ -192,11 +192,10 @@ class PerceptionBatch:
             i_kh = _EYE - gain
             pu = (np.matmul(np.matmul(i_kh, pk), np.swapaxes(i_kh, -1, -2))
                   + np.matmul(np.matmul(gain, rk), np.swapaxes(gain, -1, -2)))
-            if i == _W:
-                xu[:, 1] = wrap(xu[:, 1])
+            xu[:, 1] = np.where(walk[keep], wrap(xu[:, 1]), xu[:, 1])
             new_x[keep], new_p[keep] = xu, pu
-        self.x[rows, i], self.P[rows, i] = new_x, new_p
-        self.lost[rows, i] = False
+        self.x[rows, module], self.P[rows, module] = new_x, new_p
+        self.lost[rows, module] = False
 
     # --- one decision step -----------------------------------------------------------
     def step(self, q: np.ndarray, *, truth: np.ndarray, render_fn=None,
@@ -219,19 +218,15 @@ class PerceptionBatch:
         rows = np.arange(self.B)
         value = self._truth[rows, fixated]
         seen = np.isfinite(value).all(axis=1)
-        draws = [rng.standard_normal(2 * int(s) + 2 + self._sample_count(b))
-                 for b, (rng, s) in enumerate(zip(self.rngs, seen.tolist()))]
-        normals = np.array([d[:2] if s else np.zeros(2) for d, s in zip(draws, seen)])
-        self._motion_normals = np.array([d[2 * int(s):2 * int(s) + 2] for d, s in zip(draws, seen)])
-        extras = {"target_state": self.x[rows, fixated].copy(), "losses": losses,
-                  "seen": seen, "measurement": {}}
-        for i in range(len(MODULES)):
-            here = fixated == i
-            if here.any():
-                z, cov, raw = self._measure(i, np.where((here & seen)[:, None], value, 0.0),
-                                            normals)
-                self._fuse(i, here & seen, z, cov)
-                extras["measurement"][i] = raw
+        seen_list = seen.tolist()
+        draws = [rng.standard_normal(4 + k if s else 2 + k)
+                 for rng, s, k in zip(self.rngs, seen_list, self._n_samples)]
+        normals = np.array([d[:2] if s else (0.0, 0.0) for d, s in zip(draws, seen_list)])
+        self._motion_normals = np.array([d[2:4] if s else d[:2] for d, s in zip(draws, seen_list)])
+        z, cov, raw = self._measure(fixated, np.where(seen[:, None], value, 0.0), normals)
+        extras = {"target_state": self.x[rows, fixated], "losses": losses, "seen": seen,
+                  "measurement": raw}
+        self._fuse(rows[seen], fixated[seen], z[seen], cov[seen])
         self._set_samples(draws, 2 * seen.astype(int) + 2)
         return BatchStep(self, fixated, extras)
 
@@ -346,7 +341,7 @@ class PerceptionBatch:
         else:
             target = np.array([mean[0], mean[1], OBJECT_CENTRE_Z_M])
         if ex["seen"][b]:
-            z, cov = ex["measurement"][i]
+            z, cov = ex["measurement"]
             m = Measurement(value=z[b].copy(), covariance=cov[b].copy(), seen=True)
         else:
             m = Measurement.not_seen(reason="no object")

@@ -63,7 +63,7 @@ def test_batched_truth_is_bit_identical_to_scenes_layout():
             pts[b, :len(lay.litter_xy)] = lay.litter_xy
             mask[b, :len(lay.litter_xy)] = present[b]
         for field in (math.pi, math.pi / 2):
-            got = nearest_objects(xy, heading, pts, mask, field)
+            got = nearest_objects(xy, heading, pts[:, None], mask[:, None], field)[:, 0]
             for b, lay in enumerate(layouts):
                 want = layout_lib.nearest_object(xy[b], heading[b], lay.litter_xy, present[b], field)
                 assert (got[b, 0], got[b, 1]) == want[:2]
@@ -96,8 +96,7 @@ def test_touching_litter_pays_once_and_removes_it_obstacles_pay_per_step():
     ahead = xy + 0.39 * np.stack([np.cos(heading), np.sin(heading)], 1)   # this step's end
     world.litter_xy[:, 0] = ahead[0]
     world.obstacle_xy[:, 0] = ahead[0] + [0.0, 0.43]   # 0.43 m beside it: < 0.25 + 0.2
-    world._props = {k: world._prop_arrays(p, world._discs[k]) for k, p in
-                    (("litter", world.litter_xy), ("obstacle", world.obstacle_xy))}
+    world._set_discs()
     world._rngs = [np.random.default_rng(0)] * 2   # (the noise moves the path by ~mm)
     out = world.step([2, 2])
     assert out.litter_hit[:, 0].all() and not world.litter_present[:, 0].any()

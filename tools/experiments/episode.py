@@ -164,10 +164,12 @@ class EpisodeRunner:
         if name not in self._worlds:
             from tools.experiments import worlds  # noqa: PLC0415
 
-            self._worlds[name] = (worlds.MujocoWorld(self.spec, self.task_config)
-                                  if name == "mujoco" else
-                                  worlds.KinematicWorld(self.spec, self.task_config,
-                                                        self.avatar_config))
+            make = {"mujoco": lambda: worlds.MujocoWorld(self.spec, self.task_config),
+                    "rendered": lambda: worlds.RenderedWorld(self.spec, self.task_config,
+                                                             self.avatar_config),
+                    "kinematic": lambda: worlds.KinematicWorld(self.spec, self.task_config,
+                                                               self.avatar_config)}
+            self._worlds[name] = make[name]()
         return self._worlds[name]
 
     def can_batch(self, mode: str) -> bool:
@@ -190,7 +192,8 @@ class EpisodeRunner:
         if mujoco and len(setups) != 1:
             raise ValueError(f"run_episodes: {len(setups)} runs need the kinematic world "
                              f"({'rendered perception' if renders else self.kinematic_reason})")
-        world = self._world("mujoco" if mujoco else "kinematic")
+        pooled = renders and self._world_choice != "mujoco" and self.kinematic_reason is None
+        world = self._world("rendered" if pooled else "mujoco" if mujoco else "kinematic")
         layouts = world.reset(setups, renders=renders) if mujoco else world.reset(setups)
         if renders or self._perception_choice == "scalar":
             perception = PerceptionList([make_perception(s.perception, s.perception_rng)
@@ -331,7 +334,10 @@ class EpisodeStats:
         self.obstacles_hit |= out.obstacle_hit
         path = out.path
         if self.obstacle_xy.shape[1]:
-            d = np.linalg.norm(path[:, :, None, :] - self.obstacle_xy[:, None], axis=3).min(axis=1)
+            # the path's closest approach (= np.linalg.norm's sqrt of summed squares; the
+            # root of the smallest square is the smallest root, bit for bit)
+            diff = path[:, :, None, :] - self.obstacle_xy[:, None]
+            d = np.sqrt((diff * diff).sum(axis=3).min(axis=1))
             np.minimum(self.obstacle_min_m, np.where(self._valid, d, np.inf),
                        out=self.obstacle_min_m)
         step = path[:, -1] - path[:, 0]

@@ -67,6 +67,89 @@ class KinematicWorld:
         self._puppet = None
 
 
+class RenderedWorld:
+    """One walkway episode for rendered perception: the MuJoCo-free world
+    (``scenes.kinematic``) decides everything; a ``scenes.pooled.PooledScene`` (compiled
+    once, props moved per episode) only shows it to the egocentric camera. Bit-identical
+    to ``MujocoWorld`` (same layouts, paths, rewards, body poses, hence images)."""
+
+    renders = True
+
+    def __init__(self, spec, task_config, avatar_config) -> None:
+        from avatar.camera import EgoCamera, apply_fast_render_settings  # noqa: PLC0415
+        from avatar.walker import Avatar  # noqa: PLC0415
+        from scenes.kinematic import KinematicWalkway  # noqa: PLC0415
+        from scenes.pooled import PooledScene  # noqa: PLC0415
+
+        self.walkway = KinematicWalkway(spec, task_config, avatar_config)
+        self.avatar = Avatar(avatar_config)
+        self.scene = PooledScene(spec, self.avatar)
+        self.physics = self.scene.physics
+        apply_fast_render_settings(self.physics.model)
+        self.ego = EgoCamera(self.physics, self.avatar, width=128, height=96)
+        bodies = self.avatar.walker.mjcf_model.find_all("body")
+        self._body_ids = np.asarray(self.physics.bind(bodies).element_id)
+        where = {int(b): i for i, b in enumerate(self._body_ids)}
+        self._parents = np.array([where.get(int(p), -1) for p in
+                                  self.physics.model.body_parentid[self._body_ids]])
+        self.frame = None
+        self._gaze = None
+
+    def close(self) -> None:
+        self.ego.close()
+
+    def reset(self, setups, *, renders: bool = True) -> list:
+        del renders
+        if len(setups) != 1:
+            raise ValueError(f"RenderedWorld plays one episode at a time, got {len(setups)}")
+        layouts = self.walkway.reset([s.env_seed for s in setups], [s.active for s in setups])
+        self.scene.set_layout(layouts[0])
+        self.ego.reload_model()   # the ground plane was resized
+        self._gaze = None
+        self._pose_body()
+        return layouts
+
+    def _pose_body(self) -> None:
+        w = self.walkway
+        self.avatar.set_state(self.physics, xy=w.xy[0], heading_rad=float(w.heading[0]),
+                              phase=float(w.phase[0]), amplitude=float(w.amplitude[0]),
+                              gaze_target=self._gaze)
+
+    def pose(self):
+        return self.walkway.pose()
+
+    def truth(self) -> np.ndarray:
+        return self.walkway.truth()
+
+    def step(self, actions) -> StepOutcome:
+        out = self.walkway.step(actions)
+        for i in np.flatnonzero(out.litter_hit[0]):
+            self.scene.arena.remove(self.physics, "litter", int(i))
+        return out
+
+    def render_fn(self, name: str, target_ground_xyz: np.ndarray):
+        """Turn the eye to the target (ground frame), render; ``make_render_fn``'s contract."""
+        from modules.frames import ground_to_world, pose_in_ground  # noqa: PLC0415
+
+        del name
+        xy, heading = self.walkway.pose()
+        self._gaze = ground_to_world(target_ground_xyz, xy[0], float(heading[0]))
+        self._pose_body()
+        rgb = self.ego.render()
+        pos_world, rot_world = self.ego.pose_world()
+        pos, rot = pose_in_ground(pos_world, rot_world, xy[0], float(heading[0]))
+        self.frame = (rgb, self.ego.intrinsics(), pos_world, rot_world)
+        return rgb, self.ego.intrinsics(), pos, rot
+
+    def skeleton_parents(self) -> np.ndarray:
+        return self._parents
+
+    def body(self, b: int) -> tuple[np.ndarray, np.ndarray]:
+        del b
+        self._pose_body()
+        return self.physics.data.xpos[self._body_ids].copy(), self.avatar.head_xyz(self.physics)
+
+
 class MujocoWorld:
     """One walkway episode in MuJoCo (``scenes.make_env``): the reference world, and the
     one that renders the egocentric camera (``render_fn``)."""
