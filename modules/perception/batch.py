@@ -1,7 +1,8 @@
-"""Privileged and truth perception of B runs at once, pure numpy.
+"""Perception of B runs at once (privileged, truth, and rendered with B = 1), pure numpy.
 
-``PerceptionBatch`` is ``modules.perception.core.Perception`` (privileged mode, every gaze
-scheduler) and ``modules.perception.truth.GroundTruthPerception`` vectorised over runs:
+``PerceptionBatch`` is ``modules.perception.core.Perception`` (privileged and rendered
+modes, every gaze scheduler) and ``modules.perception.truth.GroundTruthPerception``
+vectorised over runs (rendered mode measures each run's frame with its visual routine):
 the trackers' filterpy arithmetic (predict, gate, Joseph-form update), the Eq. 11 gaze
 losses and the discretisation, with arrays (B, 3, ...) indexed [run, module] in MODULES
 order. Every run keeps its own Generator and draws from it exactly the numbers, in the
@@ -84,12 +85,12 @@ class PerceptionBatch:
     """Privileged / truth perception of B runs (module docstring); same protocol as
     ``modules.perception.PerceptionModel`` with arrays: states (B, 3), -1 = inactive."""
 
-    renders = False
-
-    def __init__(self, config: PerceptionConfig, rngs) -> None:
-        if config.mode not in ("privileged", "truth"):
-            raise ValueError(f"mode={config.mode!r}: PerceptionBatch does privileged and truth")
+    def __init__(self, config: PerceptionConfig, rngs, *, vision=None) -> None:
+        """rngs: one Generator per run; vision: a ``modules.vision.VisualRoutines`` for
+        rendered mode (made on first use if None)."""
         self.config, self.mode, self.rngs = config, config.mode, list(rngs)
+        self.renders = config.mode == "rendered"
+        self._vision = vision
         self.B = len(self.rngs)
         self.tc = config.tracker_config()
         self._n = config.n_samples if config.gaze == "uncertainty" else 0
@@ -147,9 +148,9 @@ class PerceptionBatch:
 
     # --- measurements and the Kalman update ----------------------------------------------
     def _measure(self, module: np.ndarray, value: np.ndarray, normals: np.ndarray):
-        """Privileged measurements of ``module`` (B,) per run: (B, 2) state-frame points,
-        their (B, 2, 2) covariances (``Perception._privileged`` then the tracker's
-        conversion), and the raw (value, covariance) of ``Measurement``."""
+        """Privileged measurements of ``module`` (B,) per run (``Perception._privileged``):
+        their tracker-frame points and covariances (``_to_state``), and the raw
+        (value (B, 2), covariance (B, 2, 2)) of ``Measurement``."""
         c = self.config
         walk = (module == _W)[:, None]
         sd_obj = np.stack([c.noise * (c.distance_sd_m + c.distance_sd_frac * value[:, 0]),
@@ -161,14 +162,21 @@ class PerceptionBatch:
         var = np.maximum(sd, 1e-4) ** 2
         cov = np.zeros((len(value), 2, 2))
         cov[:, 0, 0], cov[:, 1, 1] = var[:, 0], var[:, 1]
+        return (*self._to_state(module, z, cov), (z, cov))
+
+    @staticmethod
+    def _to_state(module: np.ndarray, z: np.ndarray, cov: np.ndarray):
+        """Measurements (value (B, 2), covariance (B, 2, 2)) as the trackers fuse them:
+        objects' (distance, angle) as the ground point and J C J^T (``polar_to_xy``), the
+        walkway's as they are; both plus 1e-12 I (``ObjectTracker`` / ``WalkwayTracker.update``)."""
+        walk = (module == _W)[:, None]
         d, a = z[:, 0], z[:, 1]
         co, si = np.cos(a), np.sin(a)
-        jac = np.empty((len(value), 2, 2))
+        jac = np.empty((len(z), 2, 2))
         jac[:, 0, 0], jac[:, 0, 1], jac[:, 1, 0], jac[:, 1, 1] = co, -d * si, si, d * co
         point = np.stack([d * co, d * si], -1)
         cov_xy = np.matmul(np.matmul(jac, cov), np.swapaxes(jac, -1, -2))
-        return (np.where(walk, z, point), np.where(walk[..., None], cov, cov_xy) + 1e-12 * _EYE,
-                (z, cov))
+        return np.where(walk, z, point), np.where(walk[..., None], cov, cov_xy) + 1e-12 * _EYE
 
     def _fuse(self, rows: np.ndarray, module: np.ndarray, z: np.ndarray, r: np.ndarray) -> None:
         """``_Tracker._fuse`` of tracker ``module[k]`` of run ``rows[k]`` with the point z[k]
@@ -202,8 +210,9 @@ class PerceptionBatch:
              pose_world=None) -> BatchStep:
         """Gaze, measure, fuse (``Perception.step``). q: (B, 3, 441, 5) Q tables (rows of
         inactive modules unused); truth: (B, 3, 2) ground truth now."""
-        del render_fn, pose_world
-        self._truth = np.array(truth, float)
+        del pose_world
+        if truth is not None:
+            self._truth = np.array(truth, float)
         if self.mode == "truth":
             return BatchStep(self, np.full(self.B, -1), {})
         losses = None
@@ -216,19 +225,55 @@ class PerceptionBatch:
             fixated = np.array([n[int(rng.integers(len(n)))] for n, rng in
                                 zip(self._names, self.rngs)])
         rows = np.arange(self.B)
-        value = self._truth[rows, fixated]
-        seen = np.isfinite(value).all(axis=1)
-        seen_list = seen.tolist()
-        draws = [rng.standard_normal(4 + k if s else 2 + k)
-                 for rng, s, k in zip(self.rngs, seen_list, self._n_samples)]
-        normals = np.array([d[:2] if s else (0.0, 0.0) for d, s in zip(draws, seen_list)])
-        self._motion_normals = np.array([d[2:4] if s else d[:2] for d, s in zip(draws, seen_list)])
-        z, cov, raw = self._measure(fixated, np.where(seen[:, None], value, 0.0), normals)
-        extras = {"target_state": self.x[rows, fixated], "losses": losses, "seen": seen,
-                  "measurement": raw}
+        extras = {"target_state": self.x[rows, fixated], "losses": losses}
+        if self.renders:
+            seen, z, cov, extras["measurement"] = self._look(fixated, render_fn)
+            draws = [rng.standard_normal(2 + k) for rng, k in zip(self.rngs, self._n_samples)]
+            self._motion_normals = np.array([d[:2] for d in draws])
+            offsets = np.full(self.B, 2)
+        else:
+            value = self._truth[rows, fixated]
+            seen = np.isfinite(value).all(axis=1)
+            seen_list = seen.tolist()
+            draws = [rng.standard_normal(4 + k if s else 2 + k)
+                     for rng, s, k in zip(self.rngs, seen_list, self._n_samples)]
+            normals = np.array([d[:2] if s else (0.0, 0.0) for d, s in zip(draws, seen_list)])
+            self._motion_normals = np.array([d[2:4] if s else d[:2]
+                                             for d, s in zip(draws, seen_list)])
+            z, cov, raw = self._measure(fixated, np.where(seen[:, None], value, 0.0), normals)
+            extras["measurement"] = [(raw[0][b], raw[1][b], None) for b in range(self.B)]
+            offsets = 2 * seen.astype(int) + 2
+        extras["seen"] = seen
         self._fuse(rows[seen], fixated[seen], z[seen], cov[seen])
-        self._set_samples(draws, 2 * seen.astype(int) + 2)
+        self._set_samples(draws, offsets)
         return BatchStep(self, fixated, extras)
+
+    @property
+    def vision(self):
+        if self._vision is None:
+            from modules.vision import VisualRoutines  # noqa: PLC0415 (cv2 only when rendering)
+            self._vision = VisualRoutines()
+        return self._vision
+
+    def _look(self, fixated: np.ndarray, render_fn):
+        """Rendered measurements: turn the eye to each run's target, render, measure with
+        the fixated module's visual routine (``Perception.step``'s rendered branch)."""
+        if render_fn is None:
+            raise ValueError("render_fn=None: rendered mode needs a render callback")
+        seen = np.zeros(self.B, bool)
+        z, cov, raw = np.zeros((self.B, 2)), np.tile(np.eye(2), (self.B, 1, 1)), []
+        for b, i in enumerate(fixated.tolist()):
+            target = self._target(i, self.x[b, i])
+            image, intrinsics, cam_pos, cam_rot = render_fn(MODULES[i], target)
+            prior = float(self.x[b, _W, 1]) if self.active[b, _W] else 0.0
+            m = self.vision.measure(MODULES[i], image, intrinsics, cam_pos, cam_rot,
+                                    heading_prior_rad=prior)
+            raw.append((m, image))
+            if m.seen and np.all(np.isfinite(m.value)) and np.all(np.isfinite(m.covariance)):
+                seen[b] = True
+                z[b], cov[b] = m.value, m.covariance
+        point, r = self._to_state(fixated, z, cov)
+        return seen, point, r, raw
 
     def _choose_uncertainty(self, q: np.ndarray):
         """Eq. 11 losses (B, 3) (-inf where inactive) and the fixated module per run."""
@@ -326,27 +371,33 @@ class PerceptionBatch:
                     for i in self._names[b]}
         return {MODULES[i]: (self.x[b, i].copy(), self.P[b, i].copy()) for i in self._names[b]}
 
-    def _record(self, step: BatchStep, b: int, pose_world) -> PerceptionStep:
-        i = int(step.fixated[b])
-        if i < 0:
-            return PerceptionStep()
-        ex = step._extras
-        mean = ex["target_state"][b]
+    def _target(self, i: int, mean: np.ndarray) -> np.ndarray:
+        """(3,) gaze target of module i with belief mean ``mean``, avatar ground frame
+        (``Perception.target_ground_xyz``)."""
         if i == _W:
             offset, heading = mean
             tangent = np.array([np.cos(-heading), np.sin(-heading)])
             left = np.array([-tangent[1], tangent[0]])
             p = -offset * left + self.config.look_ahead_m * tangent
-            target = np.array([p[0], p[1], 0.0])
-        else:
-            target = np.array([mean[0], mean[1], OBJECT_CENTRE_Z_M])
-        if ex["seen"][b]:
-            z, cov = ex["measurement"]
-            m = Measurement(value=z[b].copy(), covariance=cov[b].copy(), seen=True)
+            return np.array([p[0], p[1], 0.0])
+        return np.array([mean[0], mean[1], OBJECT_CENTRE_Z_M])
+
+    def _record(self, step: BatchStep, b: int, pose_world) -> PerceptionStep:
+        i = int(step.fixated[b])
+        if i < 0:
+            return PerceptionStep()
+        ex = step._extras
+        target = self._target(i, ex["target_state"][b])
+        image = None
+        if self.renders:
+            m, image = ex["measurement"][b]
+        elif ex["seen"][b]:
+            z, cov, _ = ex["measurement"][b]
+            m = Measurement(value=z.copy(), covariance=cov.copy(), seen=True)
         else:
             m = Measurement.not_seen(reason="no object")
         losses = {} if ex["losses"] is None else {
             MODULES[k]: float(ex["losses"][b, k]) for k in self._names[b]}
         world = None if pose_world is None else ground_to_world(target, *pose_world)
         return PerceptionStep(fixated=MODULES[i], measurement=m, target_ground_xyz=target,
-                              target_world_xyz=world, losses=losses)
+                              target_world_xyz=world, losses=losses, image=image)

@@ -13,7 +13,9 @@ pytestmark = [pytest.mark.render, pytest.mark.slow]
 def _play(cfg, world, episodes):
     agent = ModularAgent(cfg.agent, ts.init_generator(cfg.seed))
     steps = []
-    runner = EpisodeRunner(cfg.scene, cfg.task_config, world=world, on_step=lambda r: steps.append(
+    runner = EpisodeRunner(cfg.scene, cfg.task_config, world=world,
+                           perception="scalar" if world == "mujoco" else "auto",
+                           on_step=lambda r: steps.append(
         (r.perception.image.copy(), r.avatar_xy.copy(), r.states, r.action, r.G,
          r.perception.fixated, r.litter_removed)))
     try:

@@ -195,7 +195,7 @@ class EpisodeRunner:
         pooled = renders and self._world_choice != "mujoco" and self.kinematic_reason is None
         world = self._world("rendered" if pooled else "mujoco" if mujoco else "kinematic")
         layouts = world.reset(setups, renders=renders) if mujoco else world.reset(setups)
-        if renders or self._perception_choice == "scalar":
+        if self._perception_choice == "scalar":
             perception = PerceptionList([make_perception(s.perception, s.perception_rng)
                                          for s in setups])
         else:
