@@ -18,6 +18,7 @@ Frames: world z up, heading 0 = +x, counter-clockwise positive, radians.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 
 import numpy as np
@@ -67,9 +68,13 @@ UPRIGHT_QUAT = np.array([0.859, 1.0, 1.0, 0.859]) / np.linalg.norm([0.859, 1.0, 
 """Root quaternion (w, x, y, z) that stands the CMU humanoid upright facing +x."""
 
 
+@functools.lru_cache(maxsize=8)
 def path_fractions(path_substeps: int) -> np.ndarray:
-    """(path_substeps + 1, 1) fractions 0..1 of a step at which the root path is sampled."""
-    return np.linspace(0.0, 1.0, int(path_substeps) + 1)[:, None]
+    """(path_substeps + 1, 1) fractions 0..1 of a step at which the root path is sampled
+    (read-only, cached)."""
+    fractions = np.linspace(0.0, 1.0, int(path_substeps) + 1)[:, None]
+    fractions.setflags(write=False)
+    return fractions
 
 
 def advance_root(xy: np.ndarray, heading_rad: np.ndarray, phase: np.ndarray,
@@ -101,11 +106,12 @@ def body_heading(heading_rad) -> np.ndarray:
     half = h / 2
     c, s = np.cos(half), np.sin(half)
     u0, u1, u2, u3 = _UPRIGHT
-    quat = np.stack([c * u0 - 0.0 * u1 - 0.0 * u2 - s * u3,
-                     c * u1 + 0.0 * u0 + 0.0 * u3 - s * u2,
-                     c * u2 - 0.0 * u3 + 0.0 * u0 + s * u1,
-                     c * u3 + 0.0 * u2 - 0.0 * u1 + s * u0], axis=-1)
-    quat = quat / np.sqrt(np.vecdot(quat, quat))[:, None]  # = np.linalg.norm of each row
+    quat = np.empty((len(h), 4))   # (cos, 0, 0, sin) x UPRIGHT_QUAT, its zero terms dropped
+    quat[:, 0] = c * u0 - s * u3
+    quat[:, 1] = c * u1 - s * u2
+    quat[:, 2] = c * u2 + s * u1
+    quat[:, 3] = c * u3 + s * u0
+    quat /= np.sqrt(np.vecdot(quat, quat))[:, None]  # = np.linalg.norm of each row
     q0, q1, q2, q3 = quat.T
     forward_z = 2 * (q2 * q3 - q0 * q1)   # rotation-matrix element [1, 2]
     forward_x = 2 * (q1 * q3 + q0 * q2)   # element [0, 2]

@@ -151,14 +151,20 @@ def _pad(arrays: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
     return out, valid
 
 
-def _project(centerline: np.ndarray, xy: np.ndarray):
+def _segments(centerline: np.ndarray):
+    """(starts (B, m, 2), pieces (B, m, 2), squared lengths (B, m)) of B centre lines."""
+    seg = np.diff(centerline, axis=1)
+    return centerline[:, :-1], seg, np.sum(seg**2, axis=2)
+
+
+def _project(centerline: np.ndarray, xy: np.ndarray, segments=None):
     """``scenes.layout._project`` of one point per run: centerline (B, n, 2), xy (B, 2) →
-    (distance (B,), signed offset (B,), segment (B,), t_raw (B,)); same arithmetic."""
-    a, seg = centerline[:, :-1], np.diff(centerline, axis=1)
-    seg_len2 = np.sum(seg**2, axis=2)
+    (distance (B,), signed offset (B,), segment (B,), t_raw (B,)); same arithmetic.
+    ``segments``: ``_segments(centerline)``, if computed already."""
+    a, seg, seg_len2 = segments or _segments(centerline)
     rel = xy[:, None, :] - a                                        # (B, m, 2)
     t_raw = np.sum(rel * seg, axis=2) / seg_len2                    # (B, m)
-    t = np.clip(t_raw, 0.0, 1.0)
+    t = np.minimum(np.maximum(t_raw, 0.0), 1.0)                     # = np.clip(t_raw, 0, 1)
     foot = a + t[..., None] * seg
     d2 = np.sum((xy[:, None, :] - foot) ** 2, axis=2)
     j = np.argmin(d2, axis=1)
@@ -227,7 +233,8 @@ class KinematicWalkway:
         if len(lengths) != 1:
             raise ValueError(f"centre lines of {sorted(lengths)} vertices: a batch needs one count")
         self._centerline = np.stack([lay.centerline for lay in self.layouts])
-        seg = np.diff(self._centerline, axis=1)
+        self._segments = _segments(self._centerline)
+        seg = self._segments[1]
         # walkway_pose's math.atan2 of the nearest piece (the C library's; numpy's differs)
         self._seg_yaw = np.array([[math.atan2(s[1], s[0]) for s in run.tolist()] for run in seg])
         self._width = np.array([lay.width_m for lay in self.layouts])
@@ -247,7 +254,7 @@ class KinematicWalkway:
         self.amplitude = np.zeros(self.B)
         self._body_heading = body_heading(self.heading)
         self._truth = None
-        self._projection = _project(self._centerline, self.xy)
+        self._projection = _project(self._centerline, self.xy, self._segments)
         return self.layouts
 
     def _set_discs(self) -> None:
@@ -311,16 +318,17 @@ class KinematicWalkway:
         self.xy = path[:, -1].copy()
         self._body_heading = body_heading(self.heading)
         self._truth = None
-        self._projection = _project(self._centerline, self.xy)
+        self._projection = _project(self._centerline, self.xy, self._segments)
         litter_hit, obstacle_hit = self._touched(path)
         litter_hit &= self.litter_present
         obstacle_hit &= self._obstacle_valid
         self.litter_present &= ~litter_hit
         on = self.on_walkway()
         cfg = self.task_config
-        rewards = np.stack([cfg.litter_reward * litter_hit.sum(axis=1),
-                            np.where(obstacle_hit.any(axis=1), 0.0, cfg.obstacle_reward),
-                            np.where(on, cfg.walkway_reward, 0.0)], axis=1)
+        rewards = np.empty((self.B, len(MODULES)))
+        rewards[:, 0] = cfg.litter_reward * litter_hit.sum(axis=1)
+        rewards[:, 1] = np.where(obstacle_hit.any(axis=1), 0.0, cfg.obstacle_reward)
+        rewards[:, 2] = np.where(on, cfg.walkway_reward, 0.0)
         G = np.where(self.active, rewards, 0.0).sum(axis=1)
         return StepOutcome(G=G, rewards=rewards, heading_change_deg=change_deg, path=path,
                            on_walkway=on, litter_hit=litter_hit, obstacle_hit=obstacle_hit)

@@ -314,7 +314,7 @@ class EpisodeStats:
         self.obstacle_xy, valid = _pad([np.asarray(lay.obstacle_xy, float).reshape(-1, 2)
                                         for lay in layouts])
         self.n_obstacles = valid.sum(axis=1)
-        self.obstacle_min_m = np.full(valid.shape, np.inf)
+        self.near = np.zeros(valid.shape, bool)   # passed within NEAR_M so far
         self._valid = valid
         B = len(layouts)
         self.G = np.zeros(B)
@@ -333,22 +333,27 @@ class EpisodeStats:
         self.obstacle_steps += out.obstacle_hit.any(axis=1)
         self.obstacles_hit |= out.obstacle_hit
         path = out.path
-        if self.obstacle_xy.shape[1]:
-            # the path's closest approach (= np.linalg.norm's sqrt of summed squares; the
-            # root of the smallest square is the smallest root, bit for bit)
-            diff = path[:, :, None, :] - self.obstacle_xy[:, None]
-            d = np.sqrt((diff * diff).sum(axis=3).min(axis=1))
-            np.minimum(self.obstacle_min_m, np.where(self._valid, d, np.inf),
-                       out=self.obstacle_min_m)
         step = path[:, -1] - path[:, 0]
-        self.path_m += np.sqrt(np.vecdot(step, step))   # = np.linalg.norm of each row
+        length = np.sqrt(np.vecdot(step, step))   # = np.linalg.norm of each row
+        self.path_m += length
+        if self.obstacle_xy.shape[1]:
+            # obstacles within NEAR_M of a path point (distance as np.linalg.norm computes
+            # it), tested for those that close to the straight step's start only
+            start = path[:, 0, None, :] - self.obstacle_xy
+            reach = NEAR_M + length[:, None] + 1e-6
+            b, o = np.nonzero((np.hypot(start[..., 0], start[..., 1]) < reach)
+                              & self._valid & ~self.near)
+            if b.size:
+                diff = path[b] - self.obstacle_xy[b, o][:, None, :]
+                near = (np.sqrt((diff * diff).sum(axis=2)) < NEAR_M).any(axis=1)
+                self.near[b[near], o[near]] = True
         self.end_xy = path[:, -1].copy()
         self.on_walkway += out.on_walkway
         self.steps += 1
         self.fixations[np.arange(len(fixated)), np.asarray(fixated)] += 1
 
     def row(self, b: int, episode: int) -> dict:
-        near = int((self.obstacle_min_m[b] < NEAR_M).sum())
+        near = int(self.near[b].sum())
         hit = int(self.obstacles_hit[b].sum())
         n = max(self.steps, 1)
         names = list(MODULES) + ["none"]
