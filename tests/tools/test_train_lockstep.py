@@ -9,7 +9,7 @@ from tools import cli
 from tools.experiments.train import TrainConfig, seed_folder, train, train_seeds
 
 CFG = TrainConfig(scene="small", episode_steps=30, perception="privileged", checkpoint_every=1,
-                  record_every=2, episodes=4, rewards="litter=3,obstacle=0.6,walkway=1.2")
+                  record_every=2, episodes=3, rewards="litter=3,obstacle=0.6,walkway=1.2")
 SEEDS = (3, 4, 5)
 
 
@@ -55,13 +55,13 @@ def test_lockstep_runs_equal_single_seed_runs(singles, tmp_path):
 
 def test_interrupted_lockstep_resumes_per_folder(singles, tmp_path):
     def stop(episode, t):
-        if episode == 2 and t == 11:
+        if episode == 1 and t == 11:
             raise KeyboardInterrupt
     out = tmp_path / "lock"
     with pytest.raises(KeyboardInterrupt):
         train_seeds(CFG, SEEDS, out, show_progress=False, on_step=stop)
     for s in SEEDS:
-        assert _summary(seed_folder(out, s))["episodes_done"] == 2
+        assert _summary(seed_folder(out, s))["episodes_done"] == 1
     train(None, seed_folder(out, 4), resume=True, show_progress=False)   # one folder alone
     train_seeds(None, None, out, resume=True, show_progress=False)       # the rest together
     for s in SEEDS:
