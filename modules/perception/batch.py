@@ -27,7 +27,7 @@ from __future__ import annotations
 import numpy as np
 
 from modules.constants import MODULES
-from modules.discretize import object_state, walkway_state
+from modules.discretize import angle_edges, distance_edges, heading_edges, offset_edges
 from modules.frames import ground_to_world, wrap_angle
 from modules.perception.core import OBJECT_CENTRE_Z_M, PerceptionConfig, PerceptionStep
 from modules.perception.gaze import _TIE_TOL
@@ -40,12 +40,30 @@ assert MODULES[_OBJ] == ("litter", "obstacle") and _W == 2  # slots: objects, th
 _EYE = np.eye(2)
 
 
+_DIST, _ANGLE = distance_edges(), angle_edges()
+_OFFSET, _HEADING = offset_edges(), heading_edges()
+
+
+def _bins(x: np.ndarray, edges: np.ndarray) -> np.ndarray:
+    """``modules.discretize._bin``: left-closed bin index of x in edges, clamped."""
+    return np.minimum(np.maximum(np.searchsorted(edges, x, side="right") - 1, 0), len(edges) - 2)
+
+
 def _states(samples: np.ndarray) -> np.ndarray:
-    """(..., 3, n, 2) per-module values (distance, angle) / (offset, heading) → states."""
+    """(..., 3, n, 2) per-module values (distance, angle) / (offset, heading) → states:
+    ``modules.discretize.object_state`` / ``walkway_state`` (default bins, the modules'
+    ``STATE_FN``) in one pass over all modules (tests/modules/test_perception_batch.py)."""
+    if np.isnan(samples).any():
+        raise ValueError("samples contain NaN: discretise only seen measurements")
+    angle = wrap_angle(samples[..., 1])
+    n = len(_DIST) - 1
     out = np.empty(samples.shape[:-1], int)
-    out[..., _OBJ, :] = object_state(np.maximum(samples[..., _OBJ, :, 0], 0.0),
-                                     samples[..., _OBJ, :, 1])
-    out[..., _W, :] = walkway_state(samples[..., _W, :, 0], samples[..., _W, :, 1])
+    out[..., _OBJ, :] = (_bins(np.maximum(samples[..., _OBJ, :, 0], 0.0), _DIST) * n
+                         + _bins(angle[..., _OBJ, :], _ANGLE))
+    heading = angle[..., _W, :]
+    heading = np.where(heading == np.pi, -np.pi, heading)   # +pi is bin 0's -pi
+    out[..., _W, :] = (_bins(samples[..., _W, :, 0], _OFFSET) * (len(_OFFSET) - 1)
+                       + _bins(heading, _HEADING))
     return out
 
 

@@ -7,7 +7,9 @@ import pytest
 from avatar.walker import AvatarConfig
 from modules.constants import ACTIONS_DEG, MODULES
 from modules.perception import PerceptionConfig, make_perception
-from modules.perception.batch import PerceptionBatch
+from modules.discretize import (angle_edges, distance_edges, heading_edges, object_state,
+                                offset_edges, walkway_state)
+from modules.perception.batch import PerceptionBatch, _states
 from scenes.kinematic import KinematicWalkway
 from scenes.spec import load_spec
 from scenes.task import TaskConfig
@@ -102,3 +104,20 @@ def test_a_run_does_not_depend_on_its_batch():
     together = _play_batch(cfg, list(range(len(ACTIVE))), truths, actions, q, seeds)
     alone = _play_batch(cfg, [3], truths, actions, q, seeds)
     _assert_same(together[3], alone[0])
+
+
+def test_fused_states_equal_modules_discretize_on_edges_and_extremes():
+    rng = np.random.default_rng(4)
+    edges = np.r_[distance_edges()[:-1], angle_edges(), offset_edges(), heading_edges()]
+    special = np.r_[edges, np.nextafter(edges, np.inf), np.nextafter(edges, -np.inf),
+                    np.pi, -np.pi, 3 * np.pi, -2.5 * np.pi, 0.0, 50.0, np.inf]
+    values = np.concatenate([rng.choice(special, (600, 2)), rng.uniform(-8, 25, (600, 2))])
+    values[:, 0] = np.where(values[:, 0] == -np.inf, 0.0, values[:, 0])
+    values[:, 1] = np.where(np.isfinite(values[:, 1]), values[:, 1], 1.0)   # angles are finite
+    samples = np.broadcast_to(values[:, None, :], (len(values), 3, 2)).copy()
+    samples[:, 2, :][~np.isfinite(samples[:, 2, :])] = 0.0   # offsets and headings are finite
+    got = _states(samples.transpose(1, 0, 2)[None])[0]          # (3, n)
+    want_obj = object_state(np.maximum(samples[:, 0, 0], 0.0), samples[:, 0, 1])
+    want_walk = walkway_state(samples[:, 2, 0], samples[:, 2, 1])
+    assert np.array_equal(got[0], want_obj) and np.array_equal(got[1], want_obj)
+    assert np.array_equal(got[2], want_walk)
