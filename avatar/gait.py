@@ -15,6 +15,7 @@ the same on both sides.
 """
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -114,7 +115,11 @@ def joint_angles(phase: float, amplitude: float = 1.0) -> dict[str, float]:
     return qpos
 
 
+@functools.lru_cache(maxsize=1024)
 def joint_vector(phase: float, amplitude: float = 1.0) -> np.ndarray:
-    """``joint_angles`` as a float64 array of shape (len(GAIT_JOINTS),) in that order."""
+    """``joint_angles`` as a float64 array of shape (len(GAIT_JOINTS),) in that order
+    (read-only; cached: every episode walks the same sequence of phases from 0)."""
     angles = joint_angles(phase, amplitude)
-    return np.array([angles[name] for name in GAIT_JOINTS], dtype=np.float64)
+    vector = np.array([angles[name] for name in GAIT_JOINTS], dtype=np.float64)
+    vector.setflags(write=False)
+    return vector

@@ -91,6 +91,8 @@ class _Addresses:
     camera: int
     root_body: int
     foot_geoms: np.ndarray
+    foot_half_length: np.ndarray  # capsule half lengths (0 for spheres) of the foot geoms
+    foot_radius: np.ndarray
 
 
 class Avatar:
@@ -139,8 +141,16 @@ class Avatar:
             head_body=int(physics.bind(self.walker.egocentric_camera.parent).element_id),
             camera=int(physics.bind(self.walker.egocentric_camera).element_id),
             root_body=int(physics.bind(self.walker.root_body).element_id),
-            foot_geoms=np.atleast_1d(physics.bind(self._foot_geoms).element_id).copy())
+            foot_geoms=np.atleast_1d(physics.bind(self._foot_geoms).element_id).copy(),
+            **self._foot_sizes(physics))
         return self._addr
+
+    def _foot_sizes(self, physics) -> dict:
+        ids = np.atleast_1d(physics.bind(self._foot_geoms).element_id)
+        size = physics.model.geom_size[ids]
+        capsule = physics.model.geom_type[ids] == int(mujoco.mjtGeom.mjGEOM_CAPSULE)
+        return {"foot_half_length": np.where(capsule, size[:, 1], 0.0),
+                "foot_radius": size[:, 0].copy()}
 
     @property
     def body_radius_m(self) -> float:
@@ -234,14 +244,11 @@ class Avatar:
 
     def _lowest_foot_z(self, physics) -> float:
         """Lowest world z of the foot and toe geoms (capsules/spheres), metres."""
-        ids = self._addresses(physics).foot_geoms
-        model, data = physics.model.ptr, physics.data.ptr
-        z = data.geom_xpos[ids, 2]
-        axis_z = np.abs(data.geom_xmat[ids, 8])  # z component of each geom's local z axis
-        size = model.geom_size[ids]
-        half_length = np.where(model.geom_type[ids] == mujoco.mjtGeom.mjGEOM_CAPSULE,
-                               size[:, 1], 0.0)
-        return float(np.min(z - axis_z * half_length - size[:, 0]))
+        a = self._addresses(physics)
+        data = physics.data.ptr
+        z = data.geom_xpos[a.foot_geoms, 2]
+        axis_z = np.abs(data.geom_xmat[a.foot_geoms, 8])  # z of each geom's local z axis
+        return float(np.min(z - axis_z * a.foot_half_length - a.foot_radius))
 
     # --- queries ---------------------------------------------------------------------
     def xy(self, physics) -> np.ndarray:
