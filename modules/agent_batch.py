@@ -100,7 +100,8 @@ class AgentBatch:
             return np.array([int(rng.integers(N_ACTIONS)) for rng in rngs])
         rows = np.arange(self.B)[:, None]
         q = self.q[rows, np.arange(len(MODULES))[None], np.maximum(states, 0)]   # (B, 3, 5)
-        q_sum = np.where(self.active[..., None], q, 0.0).sum(axis=1)
+        q = np.where(self.active[..., None], q, 0.0)
+        q_sum = (q[:, 0] + q[:, 1]) + q[:, 2]   # ModularAgent's sum over its active rows
         if (self.tau == self.tau[0]).all():   # lock-step runs share their episode index
             probs = softmax_probs(q_sum, float(self.tau[0]))
         else:

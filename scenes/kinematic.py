@@ -163,10 +163,12 @@ def _project(centerline: np.ndarray, xy: np.ndarray, segments=None):
     ``segments``: ``_segments(centerline)``, if computed already."""
     a, seg, seg_len2 = segments or _segments(centerline)
     rel = xy[:, None, :] - a                                        # (B, m, 2)
-    t_raw = np.sum(rel * seg, axis=2) / seg_len2                    # (B, m)
+    prod = rel * seg
+    t_raw = (prod[..., 0] + prod[..., 1]) / seg_len2                # np.sum over the 2 axes
     t = np.minimum(np.maximum(t_raw, 0.0), 1.0)                     # = np.clip(t_raw, 0, 1)
     foot = a + t[..., None] * seg
-    d2 = np.sum((xy[:, None, :] - foot) ** 2, axis=2)
+    sq = (xy[:, None, :] - foot) ** 2
+    d2 = sq[..., 0] + sq[..., 1]
     j = np.argmin(d2, axis=1)
     k = np.arange(len(xy))
     cross = seg[k, j, 0] * rel[k, j, 1] - seg[k, j, 1] * rel[k, j, 0]

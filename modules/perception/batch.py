@@ -67,6 +67,15 @@ def _states(samples: np.ndarray) -> np.ndarray:
     return out
 
 
+def _max_last(x: np.ndarray) -> np.ndarray:
+    """``x.max(axis=-1)`` as a chain of elementwise maxima (exact; a reduction over a
+    short last axis costs ~10x more)."""
+    out = x[..., 0]
+    for k in range(1, x.shape[-1]):
+        out = np.maximum(out, x[..., k])
+    return out
+
+
 def _polar(xy: np.ndarray) -> np.ndarray:
     """(..., 2) ground points → (..., 2) (distance, angle), as ObjectTracker.polar."""
     return np.stack([np.hypot(xy[..., 0], xy[..., 1]), np.arctan2(xy[..., 1], xy[..., 0])], -1)
@@ -310,7 +319,7 @@ class PerceptionBatch:
         q_e = np.where(self.active[..., None], q_e, 0.0)
         total = q_e.sum(axis=1)                                         # (B, 5)
         baseline = total.max(axis=1)
-        best = np.max(per_sample + (total[:, None] - q_e)[:, :, None, :], axis=3)
+        best = _max_last(per_sample + (total[:, None] - q_e)[:, :, None, :])
         losses = np.where(self.active, best.mean(axis=2) - baseline[:, None], -np.inf)
         top = losses >= losses.max(axis=1, keepdims=True) - _TIE_TOL
         fixated = np.argmax(top, axis=1)

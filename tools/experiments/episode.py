@@ -345,7 +345,8 @@ class EpisodeStats:
                               & self._valid & ~self.near)
             if b.size:
                 diff = path[b] - self.obstacle_xy[b, o][:, None, :]
-                near = (np.sqrt((diff * diff).sum(axis=2)) < NEAR_M).any(axis=1)
+                sq = diff * diff
+                near = (np.sqrt(sq[..., 0] + sq[..., 1]) < NEAR_M).any(axis=1)
                 self.near[b[near], o[near]] = True
         self.end_xy = path[:, -1].copy()
         self.on_walkway += out.on_walkway
