@@ -182,9 +182,10 @@ def nearest_objects(xy: np.ndarray, heading_rad: np.ndarray, objects_xy: np.ndar
     (inf, 0) when none. xy (B, 2), heading (B,), objects_xy (B, K, n, 2), present (B, K, n)."""
     delta = objects_xy - xy[:, None, None, :]
     distance = np.hypot(delta[..., 0], delta[..., 1])
-    angle = wrap_angle(np.arctan2(delta[..., 1], delta[..., 0]) - heading_rad[:, None, None])
-    angle = np.asarray(angle).reshape(distance.shape)
-    if max_abs_angle_rad < math.pi:
+    ahead = max_abs_angle_rad < math.pi
+    if ahead:   # the field needs every bearing; else only the nearest object's
+        angle = np.asarray(wrap_angle(np.arctan2(delta[..., 1], delta[..., 0])
+                                      - heading_rad[:, None, None])).reshape(distance.shape)
         present = present & (np.abs(angle) <= max_abs_angle_rad)
     distance = np.where(present, distance, np.inf)
     out = np.zeros(distance.shape[:2] + (2,))
@@ -194,7 +195,12 @@ def nearest_objects(xy: np.ndarray, heading_rad: np.ndarray, objects_xy: np.ndar
         nearest = np.take_along_axis(distance, i, axis=2)[..., 0]
         found = np.isfinite(nearest)
         out[found, 0] = nearest[found]
-        out[found, 1] = np.take_along_axis(angle, i, axis=2)[..., 0][found]
+        if ahead:
+            out[found, 1] = np.take_along_axis(angle, i, axis=2)[..., 0][found]
+        else:
+            d = np.take_along_axis(delta, i[..., None], axis=2)[:, :, 0][found]   # (k, 2)
+            h = np.broadcast_to(heading_rad[:, None], found.shape)[found]
+            out[found, 1] = np.asarray(wrap_angle(np.arctan2(d[:, 1], d[:, 0]) - h)).reshape(-1)
     return out
 
 
