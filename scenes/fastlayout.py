@@ -45,7 +45,7 @@ def generate_layout(cfg: layout_lib.LayoutConfig, rng: np.random.Generator
     xy = np.empty((0, 2))
     if n:
         placing = rng.bit_generator.state
-        attempts = min(200 * n, 2 * n + 40)
+        attempts = min(layout_lib.PLACEMENT_ATTEMPTS * n, 2 * n + 40)
         u = rng.random(2 * attempts)
         lo, hi = cfg.start_along_m + cfg.start_clear_m, cfg.length_m - cfg.end_margin_m
         along = lo + (hi - lo) * u[0::2]

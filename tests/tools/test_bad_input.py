@@ -4,7 +4,8 @@ unchanged, and so does every fixture file and the working directory).
 
 The cases run in-process through ``tools.cli.main.main`` (fast); the probes of issue 12 are
 among them (marked "#12"). Placeholders in an argv: ``{out}`` a fresh absent folder,
-``{file}`` a regular file, ``{full}`` a folder holding a file, ``{S:name}`` a scene spec of
+``{file}`` a regular file, ``{full}`` a folder holding a file, ``{seeds_<name>}`` a folder of
+seed-<s>/ run folders (lock-step runs), ``{S:name}`` a scene spec of
 ``SPECS``, ``{R:name}`` a train run folder of ``RUNS``, ``{C:name}`` a compare input of
 ``SUMMARIES``, ``{P:name}`` a --policy folder of ``POLICIES``, ``{rrd}`` / ``{badrrd}`` a good
 and a corrupt recording, ``{locked}`` a folder another writer holds, ``{port}`` a taken port.
@@ -286,6 +287,27 @@ CASES: list[tuple[str, list[str], str]] = [
      "only --episodes"),
     ("resume with other out", ["train", "--resume", R % "good", "--out", "{out}"], "--out"),
     ("resume with force", ["train", "--resume", R % "good", "--force"], "--force"),
+    # --- train --seeds (lock-step runs, one folder per seed) ---------------------------
+    ("train seeds text", ["train", *TINY, "--seeds", "0,x", "--out", "{out}"], "--seeds"),
+    ("train seeds repeated", ["train", *TINY, "--seeds", "1,1", "--out", "{out}"], "--seeds"),
+    ("train seeds negative", ["train", *TINY, "--seeds=-1", "--out", "{out}"], "--seeds"),
+    ("train seeds empty", ["train", *TINY, "--seeds", "", "--out", "{out}"], "--seeds"),
+    ("train seeds with seed", ["train", *TINY, "--seeds", "0,1", "--seed", "3", "--out",
+                               "{out}"], "--seed"),
+    ("train seeds bad option", ["train", *TINY, "--seeds", "0,1", "--alpha", "2", "--out",
+                                "{out}"], "alpha"),
+    ("train seeds bad scene", ["train", *TINY, "--seeds", "0,1", "--scene", S % "unplaceable",
+                               "--out", "{out}"], "cannot place"),
+    ("train seeds out is a file", ["train", *TINY, "--seeds", "0,1", "--out", "{file}"],
+     "not a folder"),
+    ("train seeds folder not empty", ["train", *TINY, "--seeds", "0,1", "--out",
+                                      "{seeds_full}"], "seed-1"),
+    ("train seeds folder locked", ["train", *TINY, "--seeds", "0,1", "--force", "--out",
+                                   "{seeds_locked}"], "in use"),
+    ("resume seeds absent", ["train", "--resume", "{full}", "--seeds", "0"], "no such run folder"),
+    ("resume seeds one corrupt", ["train", "--resume", "{seeds_corrupt}"], "not valid JSON"),
+    ("resume seeds other options", ["train", "--resume", "{seeds_mixed}"], "share"),
+    ("resume seeds with force", ["train", "--resume", "{seeds_mixed}", "--force"], "--force"),
     ("resume episodes 0", ["train", "--resume", R % "good", "--episodes", "0"], "episodes"),
     ("resume locked", ["train", "--resume", "{locked_run}"], "in use"),                    # 12
 ] + [
@@ -477,6 +499,9 @@ CASES: list[tuple[str, list[str], str]] = [
     ("bench vision seed -1", ["bench", "vision", "--seed", "-1"], "seed"),
     ("bench vision scene", ["bench", "vision", "--scene", "nosuchpreset"], "nosuchpreset"),
     ("bench train steps 2", ["bench", "train", "--steps", "2"], "--steps"),
+    ("bench train seeds -1", ["bench", "train", "--seeds", "-1"], "--seeds"),
+    ("bench train out is a file", ["bench", "train", "--modes", "truth", "--out", "{file}"],
+     "not a folder"),
     ("bench train modes", ["bench", "train", "--modes", "xray"], "--modes"),
     ("bench train scene", ["bench", "train", "--modes", "truth", "--scene", "nosuchpreset"],
      "nosuchpreset"),
@@ -541,6 +566,18 @@ def fixtures(tmp_path_factory):
     paths["badrrd"] = root / "bad.rrd"
     paths["badrrd"].write_bytes(b"RRF2 not really")
     locked = wio.open_run_dir(root / "locked")          # held by "another writer"
+    seeds = root / "seeds"                               # lock-step run folders
+    shutil.copytree(good, seeds / "full" / "seed-1")
+    shutil.copytree(good, seeds / "corrupt" / "seed-0")
+    shutil.copytree(good, seeds / "corrupt" / "seed-1")
+    (seeds / "corrupt" / "seed-1" / "config.json").write_text("{")
+    shutil.copytree(good, seeds / "mixed" / "seed-0")
+    train(TrainConfig(scene="small", perception="privileged", episodes=2, episode_steps=8,
+                      record_every=1, checkpoint_every=1, alpha=0.2, seed=1),
+          seeds / "mixed" / "seed-1", show_progress=False)
+    seeds_locked = wio.open_run_dir(seeds / "locked" / "seed-1")
+    for name in ("full", "corrupt", "mixed", "locked"):
+        paths[f"seeds_{name}"] = seeds / name
     shutil.copytree(good, root / "locked_run")
     locked_run = wio.open_run_dir(root / "locked_run", resume=True)
     paths["locked"], paths["locked_run"] = locked.path, locked_run.path
@@ -556,6 +593,7 @@ def fixtures(tmp_path_factory):
     sock.close()
     locked.close()
     locked_run.close()
+    seeds_locked.close()
 
 
 def _snapshot(root: Path) -> dict:

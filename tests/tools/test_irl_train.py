@@ -65,3 +65,22 @@ def test_walter_irl_reads_the_run_folder_and_compares_with_the_configured_reward
     for pair, r in result["ratios"].items():
         a, b = pair.split("/")
         assert r["configured"] == pytest.approx(raw[a] / raw[b])
+
+
+def test_the_mujoco_reference_world_writes_the_same_trajectories(full_run, tmp_path, monkeypatch):
+    """--trajectories on the MuJoCo path (the reference world, scalar perception) and on the
+    kinematic path (the default for truth/privileged) write the same file and summary."""
+    import functools
+    import json
+
+    from tools.experiments import train as train_mod
+
+    monkeypatch.setattr(train_mod, "EpisodeRunner", functools.partial(
+        train_mod.EpisodeRunner, world="mujoco", perception="scalar"))
+    train(TrainConfig(**SHORT), tmp_path, show_progress=False)
+    assert pq.read_table(tmp_path / "trajectories.parquet").equals(
+        pq.read_table(full_run[0] / "trajectories.parquet"))
+    ref, fast = (json.loads((out / "summary.json").read_text()) for out in (tmp_path, full_run[0]))
+    for s in (ref, fast):
+        s.pop("elapsed_s_this_invocation")
+    assert ref == fast

@@ -1,15 +1,18 @@
-"""walter train --seeds: lock-step runs equal single-seed runs, folder by folder; resume."""
+"""walter train --seeds: lock-step runs equal single-seed runs, folder by folder (config,
+summary, checkpoint tables, trajectories.parquet); resume."""
 import dataclasses
 import json
 
 import numpy as np
+import pyarrow.parquet as pq
 import pytest
 
 from tools import cli
 from tools.experiments.train import TrainConfig, seed_folder, train, train_seeds
 
 CFG = TrainConfig(scene="small", episode_steps=30, perception="privileged", checkpoint_every=1,
-                  record_every=2, episodes=3, rewards="litter=3,obstacle=0.6,walkway=1.2")
+                  record_every=2, episodes=3, rewards="litter=3,obstacle=0.6,walkway=1.2",
+                  trajectories=True)
 SEEDS = (3, 4, 5)
 
 
@@ -31,6 +34,8 @@ def _assert_same_run(a, b):
     assert ta.keys() == tb.keys()
     for k in ta:
         assert np.array_equal(ta[k], tb[k]), k
+    traj_a, traj_b = pq.read_table(a / "trajectories.parquet"), pq.read_table(b / "trajectories.parquet")
+    assert traj_a.num_rows == 3 * 30 and traj_a.equals(traj_b)
 
 
 @pytest.fixture(scope="module")

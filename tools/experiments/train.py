@@ -282,6 +282,7 @@ def train_seeds(cfg: TrainConfig | None, seeds, out_dir, *, resume: bool = False
     """
     option = "--resume" if resume else "--out"
     out = wio.check_out_path(out_dir, option=option)
+    hint = f"pass --resume {str(out_dir)!r} to continue the runs in it, "
     if resume and force:
         raise UserError("--resume with --force: a resumed run keeps its folder; drop --force")
     if resume:
@@ -308,22 +309,45 @@ def train_seeds(cfg: TrainConfig | None, seeds, out_dir, *, resume: bool = False
             raise UserError(f"--seeds {','.join(map(str, seeds))!r}: give distinct seeds")
         cfgs = [dataclasses.replace(cfg, seed=s) for s in seeds]
         folders = [seed_folder(out, s) for s in seeds]
-        hint = f"pass --resume {str(out_dir)!r} to continue the runs in it, "
         for f in folders:
             wio.check_new_run_dir(f, option=option, force=force, hint=hint)
     check_run_inputs(cfgs[0])
-    run_dirs = []
+    run_dirs = _open_seed_folders(folders, option=option, resume=resume, force=force,
+                                  hint=hint)
     try:
-        for f in folders:
-            run_dirs.append(wio.open_run_dir(
-                f, option=option, resume=resume, force=force, outputs=OUTPUTS,
-                hint=f"pass --resume {str(out_dir)!r} to continue the runs in it, "))
         runs = [_start_run(c, d.path, resume=resume) for c, d in zip(cfgs, run_dirs)]
         summaries = _loop(runs, resume=resume, show_progress=show_progress, on_step=on_step)
     finally:
         for d in run_dirs:
             d.close()
     return {run.cfg.seed: summary for run, summary in zip(runs, summaries)}
+
+
+def _open_seed_folders(folders: list[Path], **kwargs) -> list:
+    """Open and lock every run folder (``wio.open_run_dir``; returned in ``folders``'
+    order), or none: the existing folders first (one another run holds fails before
+    anything is created), and if one cannot be opened the ones opened are released and
+    those this call created removed again (nothing left behind)."""
+    opened: dict[Path, object] = {}
+    created: list[Path] = []
+    absent = [p for p in folders[0].parents if not p.exists()]   # nearest first
+    try:
+        for f in sorted(folders, key=lambda f: not f.exists()):
+            new = not f.exists()
+            opened[f] = wio.open_run_dir(f, outputs=OUTPUTS, **kwargs)
+            if new:
+                created.append(f)
+    except BaseException:
+        for d in opened.values():
+            d.close()
+        for f in created:
+            wio.remove_path(f / wio.LOCK_NAME)
+            f.rmdir()
+        for p in absent:
+            if p.is_dir() and not any(p.iterdir()):
+                p.rmdir()
+        raise
+    return [opened[f] for f in folders]
 
 
 def _restore(cfg: TrainConfig, out: Path) -> _Run:
