@@ -19,6 +19,14 @@ def test_bench_train_writes_bench_json(tmp_path, capsys):
     assert 0 < bench["cpu_share"] and "rendered_over_bare_render" in bench
 
 
+def test_bench_train_measures_the_recording_share(tmp_path, capsys):
+    out = tmp_path / "bench"
+    assert cli.main(["bench", "train", "--steps", "3", "--modes", "rendered", "--seeds", "0",
+                     "--scene", "small", "--out", str(out)]) == 0
+    rec = json.loads((out / "bench.json").read_text())["recording"]
+    assert rec["log_ms_per_step"] > 0 and rec["share_of_step"] > 0
+
+
 def test_bench_train_refuses_bad_modes(tmp_path, capsys):
     assert cli.main(["bench", "train", "--modes", "fast", "--out", str(tmp_path / "b")]) == 2
     assert "--modes" in capsys.readouterr().err and not (tmp_path / "b").exists()

@@ -130,7 +130,7 @@ def time_recording(steps: int, scene: str = "default") -> dict:
     cfgs, agents, batch = _agents(cfg, [0])
     with tempfile.TemporaryDirectory() as tmp:
         config = json.loads(json.dumps(dataclasses.asdict(cfg)))
-        sink = open_sink(Path(tmp), config, resume=False)
+        sink = open_sink(Path(tmp), config, rows=[])   # its episode files are dropped at close
         logged = {"wall": 0.0}
         log_step = sink.log_step
 
@@ -225,7 +225,7 @@ def run(args) -> int:
     from scenes.spec import load_spec  # noqa: PLC0415
     from tools.experiments import gl  # noqa: PLC0415
 
-    if "rendered" in modes:
+    if "rendered" in modes:   # also the recording's episode (measured with rendered only)
         gl.require_rendering()
     else:
         gl.without_rendering()

@@ -1,7 +1,7 @@
 """The walkway experiment (paper Figs. 8–9): ``TrainConfig`` and ``train(cfg, out_dir)``.
 
 Per episode: draw the active modules (2 or 3 of 3), regenerate the scene
-(``scenes.make_env``, reseeded per episode), then 325 decision steps of
+(reseeded per episode; ``tools.experiments.worlds``), then 325 decision steps of
 perceive → arbitrate → act → global reward G of the ACTIVE modules → credit → SARSA
 (DESIGN.md). Outputs in ``out_dir``: config.json, summary.json, checkpoint.npz, run.rrd,
 fig8.png, fig9.png, learning.png. ``train(..., resume=True)`` continues from
@@ -12,6 +12,11 @@ the OpenGL backend (rendered perception) are checked, and a resumed run's config
 checkpoint are read and checked. The run folder is then locked for the run's lifetime
 (``tools.experiments.io.open_run_dir``): a folder that already holds files is refused
 unless resumed or forced, and a second writer fails at once.
+
+``train_seeds(cfg, seeds, out_dir)`` runs one agent per seed in lock-step (one episode of
+every run per round, vectorised over runs by ``EpisodeRunner.run_episodes``), each in its
+own run folder ``out_dir/seed-<s>/`` with exactly what ``train`` writes for that seed; all
+the folders are checked before any is opened, and each is opened as above.
 
     from tools.experiments.train import TrainConfig, train
     summary = train(TrainConfig(episodes=20, perception="privileged"), "runs/demo")
