@@ -298,9 +298,16 @@ class KinematicWalkway:
             self._present[:, 0, :self.litter_xy.shape[1]] = self.litter_present
             truth[:, :2] = nearest_objects(xy, heading, self._objects, self._present,
                                            self._field_rad)
-            _, offset, j, _ = self._projection
+            _, offset, j, t_raw = self._projection
+            offset, yaw = offset.copy(), self._seg_yaw[np.arange(self.B), j]
+            # nearest point a bend vertex (the outer side of a bend): the arc's tangent
+            # (scenes.layout.walkway_tangent itself, for these runs only)
+            n_pieces = self._centerline.shape[1] - 1
+            for b in np.flatnonzero(((t_raw >= 1.0) & (j < n_pieces - 1))
+                                    | ((t_raw <= 0.0) & (j > 0))):
+                offset[b], yaw[b] = layout_lib.walkway_tangent(self._centerline[b], xy[b])
             truth[:, 2, 0] = offset
-            truth[:, 2, 1] = wrap_angle(heading - self._seg_yaw[np.arange(self.B), j])
+            truth[:, 2, 1] = wrap_angle(heading - yaw)
             self._truth = truth
         return self._truth.copy()
 

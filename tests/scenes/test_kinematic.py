@@ -107,3 +107,25 @@ def test_touching_litter_pays_once_and_removes_it_obstacles_pay_per_step():
     again = world.step([2, 2])
     assert not again.litter_hit.any() and (again.rewards[:, 0] == 0).all()
     assert out.hits(0) == {"litter": [0], "obstacle": [0]}
+
+
+def test_walkway_truth_at_bends_is_scenes_layouts():
+    """Around every bend vertex (both sides, where the nearest point is the vertex on the
+    outer side) the walkway truth is ``scenes.layout.walkway_pose``'s, bit for bit."""
+    world = _world(spec=load_spec("turns"))
+    setup = [np.array([7, 8, 9, s], np.uint32) for s in range(3)]
+    layouts = world.reset(setup, [MODULES] * 3)
+    rng = np.random.default_rng(4)
+    at_vertex = 0
+    for vertex in range(1, len(layouts[0].centerline) - 1):
+        for _ in range(30):
+            xy = np.array([lay.centerline[vertex] + rng.uniform(-1.5, 1.5, 2) for lay in layouts])
+            heading = rng.uniform(-math.pi, math.pi, 3)
+            world.xy, world._body_heading, world._truth = xy, heading, None
+            world._projection = _project(world._centerline, xy, world._segments)
+            _, _, j, t = world._projection
+            at_vertex += int((((t >= 1) & (j == vertex - 1)) | ((t <= 0) & (j == vertex))).sum())
+            truth = world.truth()
+            for b, lay in enumerate(layouts):
+                assert tuple(truth[b, 2]) == layout_lib.walkway_pose(lay.centerline, xy[b], heading[b])
+    assert at_vertex > 10   # the bend case is exercised

@@ -36,3 +36,19 @@ def test_rendered_world_equals_mujoco_world(scene, episodes):
     assert ref[1] == fast[1]
     for key in ref[0]:
         assert np.array_equal(ref[0][key], fast[0][key]), key
+
+
+@pytest.mark.parametrize("perception", ["auto", "scalar"])
+def test_rendered_perception_measures_with_the_scenes_colour_classes(perception):
+    """Both perception paths get the runner's routines (the 'winding' scene's orange cans),
+    not the default classes."""
+    cfg = TrainConfig(perception="rendered", episode_steps=2, seed=1, scene="winding")
+    agent = ModularAgent(cfg.agent, ts.init_generator(cfg.seed))
+    runner = EpisodeRunner(cfg.scene, cfg.task_config, perception=perception)
+    try:
+        _, _, model = runner.begin([episode_setup(cfg, agent, 0)])
+        models = model.models if perception == "scalar" else [model]
+        assert all(m.vision is runner.vision for m in models)
+        assert (runner.vision.config.litter.hue_min, runner.vision.config.litter.hue_max) == (3, 27)
+    finally:
+        runner.close()

@@ -154,6 +154,7 @@ class EpisodeRunner:
         self._worlds: dict[str, object] = {}
         self.world = None
         """The world of the last episode started (``begin``)."""
+        self._vision = None
 
     def close(self) -> None:
         for world in self._worlds.values():
@@ -171,6 +172,16 @@ class EpisodeRunner:
                                                                self.avatar_config)}
             self._worlds[name] = make[name]()
         return self._worlds[name]
+
+    @property
+    def vision(self):
+        """The visual routines with the scene's colour classes (made on first use)."""
+        if self._vision is None:
+            from modules.vision import VisualRoutines  # noqa: PLC0415
+            from scenes.appearance import vision_config  # noqa: PLC0415
+
+            self._vision = VisualRoutines(vision_config(self.spec))
+        return self._vision
 
     def can_batch(self, mode: str) -> bool:
         """Whether episodes of perception ``mode`` can run B > 1 at once (kinematic world)."""
@@ -195,11 +206,16 @@ class EpisodeRunner:
         pooled = renders and self._world_choice != "mujoco" and self.kinematic_reason is None
         world = self._world("rendered" if pooled else "mujoco" if mujoco else "kinematic")
         layouts = world.reset(setups, renders=renders) if mujoco else world.reset(setups)
+        vision = self.vision if renders else None
         if self._perception_choice == "scalar":
             perception = PerceptionList([make_perception(s.perception, s.perception_rng)
                                          for s in setups])
+            if renders:
+                for model in perception.models:
+                    model.vision = vision
         else:
-            perception = PerceptionBatch(config, [s.perception_rng for s in setups])
+            perception = PerceptionBatch(config, [s.perception_rng for s in setups],
+                                         vision=vision)
         active = np.array([[m in s.active for m in MODULES] for s in setups])
         perception.reset(active, world.truth())
         self.world = world
