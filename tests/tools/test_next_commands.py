@@ -32,6 +32,14 @@ def test_no_resume_hint_before_the_run_folder_holds_a_checkpoint(tmp_path):
     assert train_cli.on_interrupt(args) is None
 
 
+def test_resume_hint_of_a_lockstep_run_names_its_out_folder(tmp_path):
+    (tmp_path / "seed-3").mkdir()
+    args = argparse.Namespace(resume=None, out=str(tmp_path))
+    assert train_cli.on_interrupt(args) is None
+    (tmp_path / "seed-3" / "checkpoint.npz").write_bytes(b"")
+    assert train_cli.on_interrupt(args).endswith(command("train", "--resume", tmp_path))
+
+
 @pytest.mark.slow
 def test_sigterm_prints_the_resume_command_and_it_finishes_the_run(tmp_path):
     run = tmp_path / "my run"

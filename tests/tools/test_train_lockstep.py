@@ -81,6 +81,7 @@ def test_cli_seeds_writes_each_folder_and_refuses_bad_seeds(tmp_path, capsys):
     assert code == 0
     printed = capsys.readouterr().out
     assert "seed 0:" in printed and "seed 2:" in printed and "over 2 seeds" in printed
+    assert f"walter train --resume {out} --episodes 2" in printed.split("next:")[1]
     assert (out / "seed-0" / "summary.json").is_file() and (out / "seed-2" / "summary.json").is_file()
     for bad in (["--seeds", "0,x"], ["--seeds", "1,1"], ["--seeds=-1"],
                 ["--seeds", "0,1", "--seed", "3"]):
