@@ -152,6 +152,27 @@ def test_tiny_local_sweep_writes_run_folders_and_groups(reference):
     assert (out / "sweep.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
+def test_lock_step_seed_cells_give_the_groups_of_one_seed_cells(reference, tmp_path):
+    """A train cell with ``seeds`` runs ``walter train --seeds`` (lock-step, one seed-<s>/
+    folder each); every run is one sample of its group, so the groups equal those of the
+    one-seed-per-cell reference sweep."""
+    _, ref, _ = reference
+    spec = SPEC.replace("[grid]\nseed = [0, 1]\n", "seeds = \"0,1\"\n[grid]\n")
+    (tmp_path / "spec.toml").write_text(spec)
+    result = run_sweep(load_sweep(tmp_path / "spec.toml"), tmp_path / "out")
+    assert result["counts"]["done"] == 2
+    ref_cells = {c["name"]: c for c in ref["cells"]}
+    for cell in result["cells"]:
+        learner = cell["config"]["learner"]
+        assert sorted(p.name for p in (tmp_path / "out" / "cells" / cell["name"]).glob("seed-*")) \
+            == ["seed-0", "seed-1"]
+        assert cell["samples"] == [ref_cells[f"seed={s},learner={learner}"]["metrics"] for s in (0, 1)]
+    groups = {g["label"]: g for g in ref["groups"]}
+    for g in result["groups"]:
+        assert g["n"] == 2
+        assert g["metrics"] == groups[g["label"]]["metrics"]
+
+
 def _next_episode(ckpt: Path) -> int | None:
     try:
         with np.load(ckpt) as data:

@@ -94,6 +94,8 @@ def test_policy_paths_are_made_absolute(tmp_path, monkeypatch):
     ({"grid": {"seed": [0]}, "zip": {"learner": ["oracle", "naive"], "alpha": [0.1]}},
      ["different lengths", "[1, 2]"]),
     ({"grid": {}}, ["empty grid"]),
+    ({"base": {"seeds": "0,0"}}, ["cell seed=0,learner=beta=0.1: seeds = '0,0'", "distinct"]),
+    ({"base": {"seeds": "a,b"}}, ["seeds = 'a,b'", "comma-separated"]),
     ({"grid": {"seed": []}}, ["[grid] seed = []", "empty axis"]),
     ({"grid": {"seed": 3}}, ["[grid] seed = 3", "must be a list"]),
     ({"grid": {"seed": [0], "episodes": [1]}}, ["'episodes' is in both [base] and [grid]"]),

@@ -8,13 +8,16 @@ Output folder ``DIR``:
 * ``spec.json`` — the normalised spec (``--resume`` requires the same one);
 * ``cells/<name>/`` — each cell's ordinary run folder (``compare``, ``replay``,
   ``eval-gaze --policy`` accept it) plus ``cell.json`` {name, config, status, error,
-  metrics, elapsed_s}, written by the cell when it ends, and ``error.txt`` (the
+  metrics, elapsed_s[, samples]}, written by the cell when it ends, and ``error.txt`` (the
   traceback) when it failed;
 * ``sweep.json`` — {command, complete, counts, cells: [{name, config, status, error,
   metrics, elapsed_s}], groups: [{label, config, n, cells, metrics: {name: {mean, ci95,
   n}}}]}, rewritten after every cell. A group holds the finished cells whose configs
   differ only in the seed (``CellCommand.seed_keys``); mean and Student-t 95 % CI
-  half-width over them (``tools.experiments.stats.mean_ci95``; null when undefined).
+  half-width over their runs (``tools.experiments.stats.mean_ci95``; null when
+  undefined). A cell that writes several runs (a train cell with ``seeds = "0,1,..."``:
+  lock-step ``walter train --seeds``, one ``seed-<s>/`` folder each) has one ``samples``
+  entry per run, ``metrics`` is their mean, and each run counts in its group's ``n``.
 
 Ray: without ``address`` a local instance is started inside the call with one CPU per
 core, bound to 127.0.0.1, and shut down at the end; with ``address`` (``HOST:PORT`` of a
@@ -64,13 +67,17 @@ def run_cell(command: str, cell: Cell, cell_dir: str) -> dict:
     record = {"name": cell.name, "config": cell.config_dict(), "status": "done",
               "error": None, "metrics": {}}
     try:
-        resume = entry.resumable and (out / "checkpoint.npz").is_file()
+        resume = entry.resumable and out.is_dir() and any(
+            (run / "checkpoint.npz").is_file() for run in entry.runs(out))
         if out.is_dir() and not resume:   # remains of an interrupted attempt (unless in use)
             with wio.open_run_dir(out, force=True, outputs=[
                     p.name for p in out.iterdir() if p.name != wio.LOCK_NAME]):
                 pass
         entry.run(cell.config, cell.extras, out, resume)
-        record["metrics"] = entry.metrics(out)
+        samples = [entry.metrics(run) for run in entry.runs(out)]
+        record["metrics"] = samples[0] if len(samples) == 1 else _mean_of(samples)
+        if len(samples) > 1:
+            record["samples"] = samples
     except Exception as exc:  # noqa: BLE001 - a failing cell is data, the sweep goes on
         record.update(status="failed", error=one_line(exc))
         out.mkdir(parents=True, exist_ok=True)
@@ -89,6 +96,22 @@ def read_cell(cell_dir: Path) -> dict | None:
 
 
 # -- aggregation ----------------------------------------------------------------------------
+def samples_of(cell: dict) -> list[dict]:
+    """The per-run metrics of a cell record: its ``samples`` (a cell of several seeds, e.g.
+    a lock-step train cell) or its one ``metrics``."""
+    return cell.get("samples") or [cell.get("metrics", {})]
+
+
+def _mean_of(samples: list[dict]) -> dict:
+    """Per metric, the mean of the samples' finite values (None if there is none)."""
+    names = list(dict.fromkeys(n for s in samples for n in s))
+    out = {}
+    for name in names:
+        finite = [s[name] for s in samples if s.get(name) is not None]
+        out[name] = sum(finite) / len(finite) if finite else None
+    return out
+
+
 def _strict(x):
     """NaN/inf -> None, recursively (sweep.json is strict JSON)."""
     if isinstance(x, float):
@@ -116,8 +139,10 @@ def aggregate(command: str, cells: list[dict]) -> list[dict]:
         g = groups.setdefault(json.dumps(config, sort_keys=True),
                               {"config": config, "cells": [], "values": {}})
         g["cells"].append(c["name"])
-        for name, v in c["metrics"].items():
-            g["values"].setdefault(name, []).append(v)
+        g["runs"] = g.get("runs", 0) + len(samples_of(c))
+        for sample in samples_of(c):
+            for name, v in sample.items():
+                g["values"].setdefault(name, []).append(v)
     configs = [g["config"] for g in groups.values()]
     varying = [k for k in (configs[0] if configs else {})
                if any(json.dumps(c.get(k)) != json.dumps(configs[0].get(k)) for c in configs)]
@@ -128,7 +153,7 @@ def aggregate(command: str, cells: list[dict]) -> list[dict]:
         for name, values in g["values"].items():
             finite = [v for v in values if v is not None]
             metrics[name] = {**mean_ci95(finite), "n": len(finite)}
-        out.append(_strict({"label": label, "config": g["config"], "n": len(g["cells"]),
+        out.append(_strict({"label": label, "config": g["config"], "n": g["runs"],
                             "cells": g["cells"], "metrics": metrics}))
     return out
 
@@ -161,7 +186,8 @@ def sweep_dict(sweep: Sweep, records: dict[str, dict], status: dict[str, str], *
         r = records.get(cell.name) or {}
         cells.append({"name": cell.name, "config": cell.config_dict(),
                       "status": status[cell.name], "error": r.get("error"),
-                      "metrics": r.get("metrics", {}), "elapsed_s": r.get("elapsed_s")})
+                      "metrics": r.get("metrics", {}), "elapsed_s": r.get("elapsed_s"),
+                      **({"samples": r["samples"]} if r.get("samples") else {})})
     counts = {s: sum(1 for c in cells if c["status"] == s)
               for s in ("done", "failed", "running", "interrupted", "pending")}
     return _strict({"command": sweep.command, "complete": counts["done"] + counts["failed"]

@@ -49,6 +49,11 @@ class CellCommand:
     """an interrupted cell continues from its folder (else it restarts from scratch)"""
     references: Callable[[dict], dict[str, float]] = lambda config: {}
     """target values of some metrics for a group config (drawn as dashes in sweep.png)"""
+    runs: Callable[[Path], list[Path]] = lambda out: [out]
+    """the run folders a cell writes (a train cell with ``seeds``: its ``seed-<s>/`` folders);
+    each is one sample of its group"""
+    check_extras: Callable[[dict], None] = lambda extras: None
+    """validates the extras of a cell before anything runs (UserError)"""
 
 
 # -- adapters: where the command functions live today (one line each to move) ---------------
@@ -95,9 +100,37 @@ def _read_json(path: Path) -> dict:
 
 
 # -- train ----------------------------------------------------------------------------------
+def _train_seeds(extras: dict) -> list[int] | None:
+    """The cell's ``seeds`` ("0,1,2": lock-step runs, ``walter train --seeds``) or None."""
+    text = extras.get("seeds")
+    if text is None:
+        return None
+    try:
+        seeds = [int(t) for t in str(text).split(",")]
+    except ValueError:
+        seeds = []
+    if not seeds or min(seeds) < 0 or len(set(seeds)) != len(seeds):
+        raise UserError(f"seeds = {text!r}: must be distinct integers >= 0, comma-separated "
+                        "in one string, e.g. \"0,1,2\"")
+    return seeds
+
+
 def _train_run(cfg, extras: dict, out: Path, resume: bool) -> None:
-    _, train = _train_impl()
-    train(cfg, out, resume=resume, show_progress=False)
+    seeds = _train_seeds(extras)
+    if seeds is None:
+        _, train = _train_impl()
+        train(cfg, out, resume=resume, show_progress=False)
+        return
+    from tools.experiments.train import train_seeds  # noqa: PLC0415
+
+    train_seeds(cfg, seeds, out, resume=resume, show_progress=False)
+
+
+def _train_runs(out: Path) -> list[Path]:
+    """A single run's folder, or the seed-<s>/ folders of a lock-step cell (seed order)."""
+    folders = sorted((p for p in out.glob("seed-*") if p.is_dir()),
+                     key=lambda p: int(p.name.split("-", 1)[1]) if p.name[5:].isdigit() else -1)
+    return folders or [out]
 
 
 _TRAIN_SKIP = {"configured_reward", "first_checkpoint_episode"}
@@ -177,9 +210,10 @@ def _eval_gaze_headline(names: list[str]) -> list[str]:
 
 
 CELL_COMMANDS: dict[str, CellCommand] = {
-    "train": CellCommand(config_cls=lambda: _train_impl()[0], extras=(), seed_keys=("seed",),
-                         run=_train_run, metrics=_train_metrics, headline=_train_headline,
-                         resumable=True, references=_train_references),
+    "train": CellCommand(config_cls=lambda: _train_impl()[0], extras=("seeds",),
+                         seed_keys=("seed", "seeds"), run=_train_run, metrics=_train_metrics,
+                         headline=_train_headline, resumable=True, references=_train_references,
+                         runs=_train_runs, check_extras=_train_seeds),
     "gridworld": CellCommand(config_cls=lambda: _gridworld_impl()[0], extras=(),
                              seed_keys=("seed", "seeds"), run=_gridworld_run,
                              metrics=_gridworld_metrics, headline=_gridworld_headline,

@@ -267,8 +267,12 @@ def build_sweep(spec: dict, *, where: str = "spec") -> Sweep:
             cfg = cls(**{k: v for k, v in options.items() if k not in entry.extras})
         except ValueError as exc:
             raise UserError(f"{where}: cell {name}: {exc}") from None
-        cells.append(Cell(name=name, config=cfg,
-                          extras={k: options.get(k) for k in entry.extras}))
+        extras = {k: options.get(k) for k in entry.extras}
+        try:
+            entry.check_extras(extras)
+        except ValueError as exc:
+            raise UserError(f"{where}: cell {name}: {exc}") from None
+        cells.append(Cell(name=name, config=cfg, extras=extras))
     return Sweep(command=command, spec=spec, cells=tuple(cells), axes=tuple(assignments[0]))
 
 

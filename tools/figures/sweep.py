@@ -35,7 +35,8 @@ def sweep_figure(result: dict, metrics: list[str], path, *, title: str = "",
             ci = m.get("ci95")
             ax.bar(i, m["mean"], yerr=ci if ci is not None else None, color=f"C{i % 10}",
                    alpha=0.75, capsize=4)
-            pts = [cells[c]["metrics"].get(name) for c in g["cells"]]
+            pts = [sample.get(name) for c in g["cells"]
+                   for sample in (cells[c].get("samples") or [cells[c]["metrics"]])]
             pts = [p for p in pts if p is not None]
             jitter = np.linspace(-0.18, 0.18, len(pts)) if len(pts) > 1 else np.zeros(len(pts))
             ax.plot(i + jitter, pts, "o", color="k", ms=3.5, alpha=0.8)
@@ -50,6 +51,6 @@ def sweep_figure(result: dict, metrics: list[str], path, *, title: str = "",
         ax.set_visible(False)
     sizes = sorted({g["n"] for g in groups})
     fig.suptitle(title or f"walter sweep: {result['command']}, {len(groups)} groups, "
-                 f"n = {'/'.join(map(str, sizes))} cells per group (bars: mean ± 95 % CI; "
-                 "dots: cells; dashes: configured value)", fontsize=10)
+                 f"n = {'/'.join(map(str, sizes))} runs per group (bars: mean ± 95 % CI; "
+                 "dots: runs; dashes: configured value)", fontsize=10)
     save(fig, path)
