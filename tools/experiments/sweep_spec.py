@@ -49,8 +49,10 @@ class Cell:
     extras: dict
 
     def config_dict(self) -> dict:
-        """The cell's full config as JSON data (defaults included, extras added)."""
-        return json.loads(json.dumps({**dataclasses.asdict(self.config), **self.extras}))
+        """The cell's full config as JSON data (defaults included, the extras that are set
+        added)."""
+        extras = {k: v for k, v in self.extras.items() if v is not None}
+        return json.loads(json.dumps({**dataclasses.asdict(self.config), **extras}))
 
 
 @dataclasses.dataclass(frozen=True)
