@@ -24,6 +24,32 @@ _BEND_EPS_RAD = 1e-6
 def _yaw_quat(yaw_rad: float) -> np.ndarray:
     return np.array([math.cos(yaw_rad / 2), 0.0, 0.0, math.sin(yaw_rad / 2)])
 
+def walkway_pieces(layout: layout_lib.Layout, half_thickness_m: float):
+    """The walkway's geoms for ``layout`` — the one home of their geometry, used by the
+    per-episode arena and the pooled scene alike.
+
+    Returns ``(segments, bends)``: one box per centre-line piece, ``(name "segment_i",
+    half-size [length / 2, width / 2, half thickness], centre position, yaw)``, and one
+    cylinder per inner vertex filling the bend, ``(name "bend_i", size [width / 2, half
+    thickness], position, bent)`` where ``bent`` says the heading turns there (a straight
+    vertex needs no cylinder).
+    """
+    half_w = layout.width_m / 2
+    pts = layout.centerline
+    segments, yaws = [], []
+    for i, (a, b) in enumerate(zip(pts[:-1], pts[1:])):
+        d = b - a
+        yaw = math.atan2(d[1], d[0])
+        yaws.append(yaw)
+        mid = (a + b) / 2
+        segments.append((f"segment_{i}", [np.linalg.norm(d) / 2, half_w, half_thickness_m],
+                         [mid[0], mid[1], half_thickness_m], yaw))
+    bends = [(f"bend_{i}", [half_w, half_thickness_m], [pts[i][0], pts[i][1], half_thickness_m],
+              abs(wrap_angle(yaws[i] - yaws[i - 1])) > _BEND_EPS_RAD)
+             for i in range(1, len(pts) - 1)]
+    return segments, bends
+
+
 
 def _template_geom(model: mjcf.RootElement, name: str) -> dict:
     """Attributes of the template geom ``name`` to copy onto generated geoms; removes it."""
@@ -107,24 +133,15 @@ class SidewalkArena(composer.Arena):
         for geom in self._pieces:
             geom.remove()
         self._pieces = []
-        attrs, half_t = self._segment["attrs"], self._segment["half_thickness_m"]
-        half_w = layout.width_m / 2
-        pts = layout.centerline
-        yaws = []
-        for i, (a, b) in enumerate(zip(pts[:-1], pts[1:])):
-            d = b - a
-            yaw = math.atan2(d[1], d[0])
-            yaws.append(yaw)
-            mid = (a + b) / 2
+        attrs = self._segment["attrs"]
+        segments, bends = walkway_pieces(layout, self._segment["half_thickness_m"])
+        for name, size, pos, yaw in segments:
             self._pieces.append(self._walkway.worldbody.add(
-                "geom", name=f"segment_{i}", type="box",
-                size=[np.linalg.norm(d) / 2, half_w, half_t],
-                pos=[mid[0], mid[1], half_t], quat=_yaw_quat(yaw), **attrs))
-        for i in range(1, len(pts) - 1):
-            if abs(wrap_angle(yaws[i] - yaws[i - 1])) > _BEND_EPS_RAD:
+                "geom", name=name, type="box", size=size, pos=pos, quat=_yaw_quat(yaw), **attrs))
+        for name, size, pos, bent in bends:
+            if bent:
                 self._pieces.append(self._walkway.worldbody.add(
-                    "geom", name=f"bend_{i}", type="cylinder", size=[half_w, half_t],
-                    pos=[pts[i][0], pts[i][1], half_t], **attrs))
+                    "geom", name=name, type="cylinder", size=size, pos=pos, **attrs))
 
     # --- accessors -------------------------------------------------------------------
     @property

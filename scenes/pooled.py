@@ -21,8 +21,7 @@ import mujoco
 import numpy as np
 from dm_control import mjcf
 
-from modules.frames import wrap_angle
-from scenes.arena import _BEND_EPS_RAD, _GROUND_MARGIN_M, SidewalkArena, _yaw_quat
+from scenes.arena import _GROUND_MARGIN_M, SidewalkArena, _yaw_quat, walkway_pieces
 
 HIDDEN_Z_M = -10.0
 """Height of spare props and bend discs (below the opaque ground, like collected litter)."""
@@ -106,27 +105,21 @@ class PooledArena(SidewalkArena):
         mujoco.mj_kinematics(physics.model.ptr, physics.data.ptr)
 
     def _apply_walkway(self, physics, layout) -> None:
-        """``SidewalkArena._build_walkway``'s pieces, written into the compiled geoms."""
-        half_t, half_w = self._segment["half_thickness_m"], layout.width_m / 2
-        pts = layout.centerline
+        """``SidewalkArena._build_walkway``'s pieces (``walkway_pieces``), written into the
+        compiled geoms; a bend cylinder where the walkway runs straight waits below the ground."""
+        segments, bends = walkway_pieces(layout, self._segment["half_thickness_m"])
         pieces = {g.name: g for g in self._pieces}
-        yaws = []
-        for i, (a, b) in enumerate(zip(pts[:-1], pts[1:])):
-            d = b - a
-            yaw = math.atan2(d[1], d[0])
-            yaws.append(yaw)
-            mid = (a + b) / 2
-            geom = physics.bind(pieces[f"segment_{i}"])
+        for name, size, pos, yaw in segments:
+            geom = physics.bind(pieces[name])
             quat = _yaw_quat(yaw)
             mujoco.mju_normalize4(quat)   # as the compiler normalises a given quat
-            geom.size = [np.linalg.norm(d) / 2, half_w, half_t]
-            geom.pos = [mid[0], mid[1], half_t]
+            geom.size = size
+            geom.pos = pos
             geom.quat = quat
-        for i in range(1, len(pts) - 1):
-            geom = physics.bind(pieces[f"bend_{i}"])
-            bent = abs(wrap_angle(yaws[i] - yaws[i - 1])) > _BEND_EPS_RAD
-            geom.size = [half_w, half_t, geom.size[2]]
-            geom.pos = [pts[i][0], pts[i][1], half_t] if bent else [pts[i][0], pts[i][1], HIDDEN_Z_M]
+        for name, size, pos, bent in bends:
+            geom = physics.bind(pieces[name])
+            geom.size = [size[0], size[1], geom.size[2]]
+            geom.pos = pos if bent else [pos[0], pos[1], HIDDEN_Z_M]
 
     def remove(self, physics, kind: str, index: int) -> None:
         """Move prop ``index`` (layout order) below the ground (collected litter)."""
