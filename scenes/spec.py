@@ -1,7 +1,7 @@
 """TOML scene specs: load, validate, resolve templates.
 
 A spec chooses the walkway shape, object counts and placement, the start pose, the MJCF
-templates and a seed (see README "Scenes" for every field). Every problem raises a
+templates and a seed (see docs/scenes.md for every field). Every problem raises a
 one-line ``ValueError`` naming the file, the field and what is allowed.
 """
 from __future__ import annotations

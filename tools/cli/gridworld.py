@@ -144,7 +144,7 @@ def _run(cfg: GridRunConfig, out: Path) -> int:
                   "it is run anyway and flagged in metrics.json", file=sys.stderr)
     if set(cfg.active_foods) == {3}:
         print("note: with exactly 3 foods + 1 predator per episode the food/predator split of G "
-              "is not identifiable (see README)", file=sys.stderr)
+              "is not identifiable (see docs/gridworld.md)", file=sys.stderr)
     results = run_with_progress(cfg)
     metrics = write_outputs(cfg, results, out)
     print(format_table(metrics))

@@ -77,7 +77,7 @@ def _fit_parser() -> OneLineParser:
         "Maximum-likelihood fit of each active module's reward weight and discount and the "
         "softmax temperature, under softmax arbitration over the summed Q of the active "
         "modules (Eq. 9), with bootstrap 95 % intervals over episodes. Writes irl.json "
-        "and irl.png. The trajectory schema is in README 'Inverse RL: walter irl'."))
+        "and irl.png. The trajectory schema is in docs/irl.md."))
     p.add_argument("source", metavar="TRAJ.parquet|RUN_DIR",
                    help="a trajectory file, or a folder holding trajectories.parquet")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")

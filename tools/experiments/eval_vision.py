@@ -358,7 +358,7 @@ def targets_block(report: dict) -> dict:
 
 
 def summarise(cfg: EvalVisionConfig, rec: _Recorder, cost: dict, seeds: list[int]) -> dict:
-    """The vision.json content (see README "Visual routines")."""
+    """The vision.json content (see docs/vision.md)."""
     n = cfg.scenes * cfg.frames
     report: dict = {"config": dataclasses.asdict(cfg), "scene_seeds": seeds,
                     "ground_truth": GROUND_TRUTH, "n_frames": n,

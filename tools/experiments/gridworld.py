@@ -51,7 +51,7 @@ class GridRunConfig:
     """reward of every step not caught by the predator"""
     active_foods: tuple[int, ...] = (1, 2, 3)
     """numbers of foods present per episode, one drawn uniformly each episode. The paper
-    always has 3, which leaves the food/predator split of G unidentifiable (README);
+    always has 3, which leaves the food/predator split of G unidentifiable (docs/gridworld.md);
     pass 3 for the paper's exact protocol"""
     reward_noise: float = 0.0
     """s.d. of Gaussian noise added to the reward signal the learners receive"""
@@ -64,7 +64,7 @@ class GridRunConfig:
     q_init: float = 5.0
     """initial Q of every pair (r̂ starts at 0). Optimistic, at least every module's
     discounted value (0.5 / (1 − γ) = 5 for a predator), so that SARSA tries every action;
-    with 0 the first actions tried keep looking best and the agent barely eats (README)"""
+    with 0 the first actions tried keep looking best and the agent barely eats (docs/gridworld.md)"""
     tau_start: float = 1.0
     """softmax temperature at the first episode (Eq. 9)"""
     tau_end: float = 0.05

@@ -12,7 +12,7 @@ probability by ~1e-16: an action changes only if a uniform falls that close to a
 step. ``tests/tools/test_gridworld_engines.py`` checks the tables are equal.
 
 Why compiled: the reference spends its time in numpy call overhead (~130 small calls per
-lock-step step whatever the batch; cProfile in the README), so all 35 runs of a default
+lock-step step whatever the batch; cProfile in docs/gridworld.md), so all 35 runs of a default
 experiment in one batch make well under 100 000 env steps per CPU second, while the
 compiled step of one run takes about half a microsecond (``walter bench gridworld``).
 """

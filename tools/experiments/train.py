@@ -79,7 +79,7 @@ class TrainConfig(AgentConfig):
     trajectories: bool = False
     """also write trajectories.parquet: per decision step the episode, the active modules,
     their states, the action and the individual rewards — the input of walter irl (schema:
-    README "Inverse RL"); written atomically at the end (whole episodes only)"""
+    docs/irl.md); written atomically at the end (whole episodes only)"""
 
     def __post_init__(self) -> None:
         super().__post_init__()
