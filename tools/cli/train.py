@@ -8,7 +8,7 @@ from pathlib import Path
 from modules.constants import MODULES
 from tools.cli.args import add_dataclass_args, dataclass_from_args
 from tools.cli.hints import command, next_commands
-from tools.experiments.train import TrainConfig, seed_folders, train, train_seeds
+from tools.experiments.train import TrainConfig, parse_seeds, seed_folders, train, train_seeds
 from modules.errors import UserError
 
 DEFAULT_OUT = "runs/train"
@@ -42,20 +42,8 @@ def _given(args) -> dict:
     return {k: v for k, v in vars(args).items() if k in names}
 
 
-def _seeds(text: str | None) -> list[int] | None:
-    if text is None:
-        return None
-    try:
-        seeds = [int(t) for t in text.split(",")]
-    except ValueError:
-        raise UserError(f"--seeds {text!r}: must be comma-separated integers, e.g. 0,1,2") from None
-    if not seeds or min(seeds) < 0 or len(set(seeds)) != len(seeds):
-        raise UserError(f"--seeds {text!r}: must be distinct integers >= 0")
-    return seeds
-
-
 def run(args) -> int:
-    seeds = _seeds(args.seeds)
+    seeds = parse_seeds(args.seeds)
     if seeds is not None and "seed" in _given(args):
         raise UserError("--seed with --seeds: give one run's --seed or the lock-step --seeds")
     if args.resume is not None:

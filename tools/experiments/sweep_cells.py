@@ -102,17 +102,9 @@ def _read_json(path: Path) -> dict:
 # -- train ----------------------------------------------------------------------------------
 def _train_seeds(extras: dict) -> list[int] | None:
     """The cell's ``seeds`` ("0,1,2": lock-step runs, ``walter train --seeds``) or None."""
-    text = extras.get("seeds")
-    if text is None:
-        return None
-    try:
-        seeds = [int(t) for t in str(text).split(",")]
-    except ValueError:
-        seeds = []
-    if not seeds or min(seeds) < 0 or len(set(seeds)) != len(seeds):
-        raise UserError(f"seeds = {text!r}: must be distinct integers >= 0, comma-separated "
-                        "in one string, e.g. \"0,1,2\"")
-    return seeds
+    from tools.experiments.train import parse_seeds  # noqa: PLC0415
+
+    return parse_seeds(extras.get("seeds"), field="seeds =")
 
 
 def _train_run(cfg, extras: dict, out: Path, resume: bool) -> None:

@@ -271,6 +271,20 @@ def seed_folders(out_dir) -> list[Path]:
 _PER_RUN_FIELDS = ("seed", "episodes")
 
 
+def parse_seeds(text: str | None, *, field: str = "--seeds") -> list[int] | None:
+    """The seeds of a lock-step run from ``"0,1,2"`` (None stays None); ``UserError``
+    naming ``field`` unless they are distinct integers >= 0."""
+    if text is None:
+        return None
+    try:
+        seeds = [int(t) for t in str(text).split(",")]
+    except ValueError:
+        raise UserError(f"{field} {text!r}: must be comma-separated integers, e.g. 0,1,2") from None
+    if not seeds or min(seeds) < 0 or len(set(seeds)) != len(seeds):
+        raise UserError(f"{field} {text!r}: must be distinct integers >= 0")
+    return seeds
+
+
 def train_seeds(cfg: TrainConfig | None, seeds, out_dir, *, resume: bool = False,
                 force: bool = False, show_progress: bool = True,
                 on_step: Callable[[int, int], None] | None = None) -> dict[int, dict]:
