@@ -33,6 +33,8 @@ def register(sub) -> None:
                         help="episodes timed on the numpy reference (default: 3)")
     parser.add_argument("--workers", type=int, default=2, help="threads (default: 2)")
     parser.add_argument("--out", default=None, help="folder for bench.json (default: none)")
+    parser.add_argument("--force", action="store_true",
+                        help="replace bench.json in a non-empty --out (otherwise refused)")
     parser.set_defaults(func=run)
 
 
@@ -82,7 +84,12 @@ def run(args) -> int:
     if min(args.runs, args.episodes, args.numpy_episodes, args.workers) < 1:
         raise UserError(f"--runs {args.runs} --episodes {args.episodes} --numpy-episodes "
                         f"{args.numpy_episodes} --workers {args.workers}: all must be >= 1")
-    out = wio.prepare_out_dir(args.out) if args.out else None
+    with wio.open_bench_dir(args.out, force=args.force) as out:
+        _measure_and_print(args, out)
+    return 0
+
+
+def _measure_and_print(args, out) -> None:
     r = measure(args.runs, args.episodes, args.numpy_episodes, args.workers)
     print(f"grid world: {r['batch']} runs x {r['episodes_per_run']} episodes x 50 steps, "
           f"{r['workers']} threads, {r['cpus']} CPUs, load average "
@@ -96,4 +103,3 @@ def run(args) -> int:
     if out is not None:
         wio.write_json(out / "bench.json", r)
         print(f"wrote {out / 'bench.json'}")
-    return 0

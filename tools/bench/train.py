@@ -45,6 +45,8 @@ def register(sub) -> None:
     parser.add_argument("--no-recording", action="store_true",
                         help="skip the Rerun logging measurement")
     parser.add_argument("--out", default=None, metavar="DIR", help="also write DIR/bench.json")
+    parser.add_argument("--force", action="store_true",
+                        help="replace bench.json in a non-empty --out (otherwise refused)")
     parser.set_defaults(func=run)
 
 
@@ -230,10 +232,10 @@ def run(args) -> int:
     else:
         gl.without_rendering()
     load_spec(args.scene)
-    out = wio.prepare_out_dir(args.out) if args.out else None
-    bench = measure(args.steps, args.scene, modes, args.seeds, not args.no_recording)
-    print(format_bench(bench))
-    if out is not None:
-        wio.write_json(out / "bench.json", bench)
-        print(f"wrote {out / 'bench.json'}")
+    with wio.open_bench_dir(args.out, force=args.force) as out:
+        bench = measure(args.steps, args.scene, modes, args.seeds, not args.no_recording)
+        print(format_bench(bench))
+        if out is not None:
+            wio.write_json(out / "bench.json", bench)
+            print(f"wrote {out / 'bench.json'}")
     return 0

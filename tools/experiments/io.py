@@ -242,11 +242,23 @@ def remove_stale_temp_files(folder: Path) -> list[str]:
     return gone
 
 
+@contextlib.contextmanager
+def open_bench_dir(out: str | os.PathLike | None, *, force: bool = False) -> Iterator[RunDir | None]:
+    """``walter bench … --out DIR``: the folder of ``bench.json`` opened (and locked) like a
+    run folder by :func:`open_run_dir` — a non-empty one is refused unless ``force``, which
+    replaces its bench.json; yields None when no ``--out`` was given."""
+    if out is None:
+        yield None
+        return
+    with open_run_dir(out, force=force, outputs=("bench.json",)) as run_dir:
+        yield run_dir
+
+
 def prepare_out_dir(out: str | os.PathLike) -> Path:
     """Check that ``out`` is (or can be made) a writable folder, creating it — with no lock
-    and no protection of the files in it. Run folders are opened with :func:`open_run_dir`;
-    the parent folder of a single output file (``walter irl synth``) and benchmark output
-    folders (``walter bench``) use this one."""
+    and no protection of the files in it. Run folders are opened with :func:`open_run_dir`
+    and benchmark folders with :func:`open_bench_dir`; only the parent folder of a single
+    output file (``walter irl synth``, which refuses an existing file itself) uses this one."""
     out = check_out_path(out)
     created = not out.exists()
     try:
