@@ -36,31 +36,3 @@ class SarsaConfig:
         if not 0 <= self.gamma < 1:
             raise ValueError(f"gamma={self.gamma!r}: must be in [0, 1)")
 
-
-class SarsaModule:
-    """One module's tables: ``q`` and reward estimate ``r_hat``, both (n_states, n_actions)."""
-
-    def __init__(self, name: str, n_states: int, n_actions: int,
-                 config: SarsaConfig = SarsaConfig(), *, q_init: np.ndarray | None = None,
-                 r_hat_init: np.ndarray | None = None) -> None:
-        self.name = name
-        self.config = config
-        shape = (n_states, n_actions)
-        self.q = np.zeros(shape) if q_init is None else np.array(q_init, float).reshape(shape)
-        self.r_hat = (np.zeros(shape) if r_hat_init is None
-                      else np.array(r_hat_init, float).reshape(shape))
-
-    @property
-    def n_states(self) -> int:
-        return self.q.shape[0]
-
-    @property
-    def n_actions(self) -> int:
-        return self.q.shape[1]
-
-    def update(self, state: int, action: int, reward: float, next_state: int,
-               next_action: int) -> float:
-        """SARSA step (Eqs. 16–17) with ``reward`` = r̂ (or the true reward); returns δ."""
-        td = sarsa_update(self.q, (state, action), (next_state, next_action),
-                          np.float64(reward), alpha=self.config.alpha, gamma=self.config.gamma)
-        return float(td)

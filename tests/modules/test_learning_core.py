@@ -4,26 +4,33 @@ import pytest
 
 from modules.activation import ActivationProtocol, Pool
 from modules.arbitration import TemperatureSchedule, sample_actions, select_action, softmax_probs
-from modules.sarsa import SarsaConfig, SarsaModule
+from modules.sarsa import SarsaConfig, sarsa_update
+
+
+def _chain_step(q, s, a, reward, s2, a2, cfg):
+    """One Eq. 16-17 update of a (2 states x 1 action) table; returns the TD error."""
+    td = sarsa_update(q, (np.array([s]), np.array([a])), (np.array([s2]), np.array([a2])),
+                      np.array([reward]), alpha=cfg.alpha, gamma=cfg.gamma)
+    return float(td[0])
 
 
 def test_sarsa_two_state_chain_by_hand():
-    m = SarsaModule("chain", 2, 1, SarsaConfig(alpha=0.5, gamma=0.9))
-    assert m.update(0, 0, 1.0, 1, 0) == pytest.approx(1.0)       # 1 + 0.9*0 - 0
-    assert m.q[0, 0] == pytest.approx(0.5)
-    assert m.update(1, 0, 0.0, 0, 0) == pytest.approx(0.45)      # 0 + 0.9*0.5 - 0
-    assert m.q[1, 0] == pytest.approx(0.225)
-    assert m.update(0, 0, 1.0, 1, 0) == pytest.approx(0.7025)    # 1 + 0.9*0.225 - 0.5
-    assert m.q[0, 0] == pytest.approx(0.85125)
+    cfg, q = SarsaConfig(alpha=0.5, gamma=0.9), np.zeros((2, 1))
+    assert _chain_step(q, 0, 0, 1.0, 1, 0, cfg) == pytest.approx(1.0)      # 1 + 0.9*0 - 0
+    assert q[0, 0] == pytest.approx(0.5)
+    assert _chain_step(q, 1, 0, 0.0, 0, 0, cfg) == pytest.approx(0.45)     # 0 + 0.9*0.5 - 0
+    assert q[1, 0] == pytest.approx(0.225)
+    assert _chain_step(q, 0, 0, 1.0, 1, 0, cfg) == pytest.approx(0.7025)   # 1 + 0.9*0.225 - 0.5
+    assert q[0, 0] == pytest.approx(0.85125)
 
 
 def test_sarsa_converges_to_bellman_values_of_the_chain():
-    m = SarsaModule("chain", 2, 1, SarsaConfig(alpha=0.1, gamma=0.5))
+    cfg, q = SarsaConfig(alpha=0.1, gamma=0.5), np.zeros((2, 1))
     for _ in range(2000):
-        m.update(0, 0, 1.0, 1, 0)
-        m.update(1, 0, 0.0, 0, 0)
+        _chain_step(q, 0, 0, 1.0, 1, 0, cfg)
+        _chain_step(q, 1, 0, 0.0, 0, 0, cfg)
     # V0 = 1 + 0.5 V1, V1 = 0.5 V0  =>  V0 = 4/3, V1 = 2/3
-    np.testing.assert_allclose(m.q[:, 0], [4 / 3, 2 / 3], atol=0.02)
+    np.testing.assert_allclose(q[:, 0], [4 / 3, 2 / 3], atol=0.02)
 
 
 def test_softmax_probabilities_by_hand():
