@@ -28,18 +28,7 @@ def register(sub) -> None:
                         help="a run folder (its run.rrd is shown) or an .rrd file")
     parser.add_argument("--episode", type=int, default=None, metavar="N",
                         help="show only episode N (0-based, as in summary.json)")
-    parser.add_argument("--web", action="store_true",
-                        help="serve the web viewer even if a display exists")
-    parser.add_argument("--bind", default=None, metavar="ADDR",
-                        help="address the web viewer listens on (default 127.0.0.1: this "
-                             "machine only, reach it from elsewhere with ssh -L; 0.0.0.0 "
-                             "= every interface, anyone on the network can connect)")
-    parser.add_argument("--port", type=int, default=None,
-                        help="gRPC port of the web viewer's data server (default 9876; "
-                             "with --screenshot a free one)")
-    parser.add_argument("--web-port", type=int, default=None,
-                        help="HTTP port of the web viewer page (default 9090; with "
-                             "--screenshot a free one)")
+    add_viewer_options(parser, screenshot=True)
     parser.add_argument("--screenshot", default=None, metavar="OUT.png",
                         help="save a PNG of the web viewer (headless Chromium) and exit")
     parser.add_argument("--url", default=None,
@@ -53,11 +42,45 @@ def register(sub) -> None:
     parser.set_defaults(func=run)
 
 
-def _check_args(args) -> None:
+def add_viewer_options(parser, *, screenshot: bool = False) -> None:
+    """--web, --bind, --port, --web-port (``walter replay``, ``walter scene view``)."""
+    free = "; with --screenshot a free one" if screenshot else ""
+    parser.add_argument("--web", action="store_true",
+                        help="serve the web viewer even if a display exists")
+    parser.add_argument("--bind", default=None, metavar="ADDR",
+                        help="address the web viewer listens on (default 127.0.0.1: this "
+                             "machine only, reach it from elsewhere with ssh -L; 0.0.0.0 "
+                             "= every interface, anyone on the network can connect)")
+    parser.add_argument("--port", type=int, default=None,
+                        help=f"gRPC port of the web viewer's data server (default 9876{free})")
+    parser.add_argument("--web-port", type=int, default=None,
+                        help=f"HTTP port of the web viewer page (default 9090{free})")
+
+
+def check_port_options(args) -> None:
     for name in ("port", "web_port"):
         value = getattr(args, name)
         if value is not None and not 1 <= value <= 65535:
             raise UserError(f"--{name.replace('_', '-')} {value}: must be in 1..65535")
+
+
+def viewer_settings(args) -> tuple[bool, str, int, int]:
+    """(web, bind, port, web_port) from the viewer options; with the web viewer, a
+    one-line error now if a port is taken."""
+    from tools.recording import viewer
+
+    check_port_options(args)
+    bind = viewer.check_bind(args.bind or viewer.DEFAULT_BIND)
+    web = args.web or not viewer.has_display()
+    port = args.port or viewer.DEFAULT_PORT
+    web_port = args.web_port or viewer.DEFAULT_WEB_PORT
+    if web:
+        viewer.check_ports_free(bind, {"--port": port, "--web-port": web_port})
+    return web, bind, port, web_port
+
+
+def _check_args(args) -> None:
+    check_port_options(args)
     if args.episode is not None and args.episode < 0:
         raise UserError(f"--episode {args.episode}: must be >= 0")
     if args.url is not None and args.screenshot is None:
@@ -88,45 +111,51 @@ def run(args) -> int:
     if args.screenshot is not None:
         return _screenshot(args, bind)
     path = viewer.resolve_recording(args.run)
-    web = args.web or not viewer.has_display()
-    port = args.port or viewer.DEFAULT_PORT
-    web_port = args.web_port or viewer.DEFAULT_WEB_PORT
-    if web:
-        viewer.check_ports_free(bind, {"--port": port, "--web-port": web_port})
+    web, bind, port, web_port = viewer_settings(args)
     what = f"{path}" + ("" if args.episode is None else f", episode {args.episode} only")
     with tempfile.TemporaryDirectory(prefix="walter-replay-") as tmp:
         files = [path] if args.episode is None else viewer.write_episode(path, args.episode, Path(tmp))
-        cmd = viewer.viewer_command(files, web=web, bind=bind, port=port, web_port=web_port)
-        proc = viewer.start_viewer(cmd)
-        previous = _stop_on_signals()
-        try:
-            if web:
-                try:
-                    viewer.wait_http(f"http://{bind}:{web_port}/", 60, proc)
-                except (OSError, RuntimeError) as exc:
-                    raise UserError(f"the web viewer did not start ({exc})") from None
-                _print_web(what, bind, port, web_port)
-            else:
-                print(f"walter replay: showing {what} in the Rerun viewer (Ctrl-C to stop)",
-                      flush=True)
-            status = proc.wait()
-            if status != 0:
-                print(f"walter replay: the viewer exited with status {status}", file=sys.stderr)
-            return status
-        except KeyboardInterrupt:
-            print("\nwalter replay: stopped the viewer", file=sys.stderr, flush=True)
-            return 0
-        finally:
-            viewer.stop_viewer(proc)
-            for sig, handler in previous.items():
-                signal.signal(sig, handler)
+        return serve(files, what, web=web, bind=bind, port=port, web_port=web_port)
 
 
-def _print_web(what: str, bind: str, port: int, web_port: int) -> None:
+def serve(files: list[Path], what: str, *, web: bool, bind: str, port: int, web_port: int,
+          prog: str = "walter replay") -> int:
+    """Show ``files`` in the native viewer (``web`` False) or serve the web viewer and print
+    its URL once; wait until the viewer exits or Ctrl-C / SIGTERM, then end its process
+    group. ``what`` names the recording in the messages, ``prog`` the command. The caller
+    has checked the ports (``viewer.check_ports_free``)."""
+    from tools.recording import viewer
+
+    cmd = viewer.viewer_command(files, web=web, bind=bind, port=port, web_port=web_port)
+    proc = viewer.start_viewer(cmd)
+    previous = _stop_on_signals()
+    try:
+        if web:
+            try:
+                viewer.wait_http(f"http://{bind}:{web_port}/", 60, proc)
+            except (OSError, RuntimeError) as exc:
+                raise UserError(f"the web viewer did not start ({exc})") from None
+            _print_web(what, bind, port, web_port, prog)
+        else:
+            print(f"{prog}: showing {what} in the Rerun viewer (Ctrl-C to stop)", flush=True)
+        status = proc.wait()
+        if status != 0:
+            print(f"{prog}: the viewer exited with status {status}", file=sys.stderr)
+        return status
+    except KeyboardInterrupt:
+        print(f"\n{prog}: stopped the viewer", file=sys.stderr, flush=True)
+        return 0
+    finally:
+        viewer.stop_viewer(proc)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+
+
+def _print_web(what: str, bind: str, port: int, web_port: int, prog: str) -> None:
     from tools.recording import viewer
 
     url = viewer.web_url(port, web_port, viewer.url_host(bind))
-    lines = [f"walter replay: serving {what} in the Rerun web viewer", "", f"  {url}", ""]
+    lines = [f"{prog}: serving {what} in the Rerun web viewer", "", f"  {url}", ""]
     if bind in ("127.0.0.1", "::1"):
         lines += ["From another computer: forward both ports, then open the same URL there:",
                   f"  {viewer.ssh_forward(port, web_port, 'USER@THIS_HOST')}", ""]

@@ -55,11 +55,12 @@ class AgentLogging:
 
     rec: rr.RecordingStream
 
-    def _init_agent(self) -> None:
+    def _init_agent(self, *, labels: bool = True) -> None:
         self._named_series: set[str] = set()
         self._styled: set[str] = set()
-        self.rec.log("reward/individual", rr.TextDocument(
-            f"Per-module true rewards: {EVALUATION_ONLY}."), static=True)
+        if labels:
+            self.rec.log("reward/individual", rr.TextDocument(
+                f"Per-module true rewards: {EVALUATION_ONLY}."), static=True)
 
     def _series(self, path: str, value: float | np.ndarray,
                 label: str | list[str] | None = None) -> None:

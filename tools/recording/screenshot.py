@@ -143,15 +143,23 @@ def screenshot(rrd: Path, out: Path, *, width: int = 1600, height: int = 900,
                bind: str = "127.0.0.1", port: int | None = None,
                web_port: int | None = None) -> None:
     """Serve ``rrd`` with walter's layout (time cursor on the last step, 3-D camera
-    ``eye`` = (position, target) or behind the avatar) and write a PNG to ``out``."""
+    ``eye`` = (position, target) or behind the avatar; a scene recording of ``walter
+    scene view`` with its own layout, the camera behind the start) and write a PNG to
+    ``out``."""
+    from tools.recording import scene
     from tools.recording.blueprint import default_blueprint
     from tools.recording.read import read_rrd
 
     find_browser()  # no browser: one line before anything is started
-    eye = eye_behind_avatar(rrd) if eye is None else eye
+    app = read_rrd(rrd).application_id
+    if app == scene.APPLICATION_ID:   # a `walter scene view` recording: its own layout
+        blueprint = scene.scene_blueprint(compact=True, eye=eye or scene.eye_behind_start(rrd))
+    else:
+        eye = eye_behind_avatar(rrd) if eye is None else eye
+        blueprint = default_blueprint(follow=True, eye=eye, compact=True)
     with tempfile.TemporaryDirectory(prefix="walter-shot-") as tmp:
         rbl = Path(tmp) / "shot.rbl"
-        default_blueprint(follow=True, eye=eye, compact=True).save(read_rrd(rrd).application_id, rbl)
+        blueprint.save(app, rbl)
         with served([rrd, rbl], bind=bind, port=port, web_port=web_port) as url:
             png = capture(url, width=width, height=height, wait_s=wait_s, min_wait_s=min_wait_s)
     write_bytes(out, png)

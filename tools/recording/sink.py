@@ -161,12 +161,14 @@ class RerunSink(WorldLogging, AgentLogging):
             layout; ``"default"`` builds walter's default layout; None sends none.
         flush_tick_s: the SDK batches rows into chunks for up to this long (or 8 MiB)
             before writing; a hard kill (SIGKILL) loses at most that much.
+        run_styles: log a run's constant styles and labels (avatar, gaze, reward notes)
+            up front; False for a recording that is not of a run (``walter scene view``).
     """
 
     def __init__(self, path: str | os.PathLike, *, application_id: str = "walter",
                  recording_id: str | None = None, image_every: int = 5,
                  jpeg_quality: int = 75, blueprint: Any = "default",
-                 flush_tick_s: float = 10.0) -> None:
+                 flush_tick_s: float = 10.0, run_styles: bool = True) -> None:
         path = Path(path)
         if path.suffix != ".rrd":
             raise ValueError(f"path={str(path)!r}: must end in .rrd")
@@ -199,8 +201,8 @@ class RerunSink(WorldLogging, AgentLogging):
         self._scalars = ScalarBuffer(self.rec)
         self._finalizer = weakref.finalize(self, _finalize, self.rec, self._scalars,
                                            self._tmp, self.path)
-        self._init_world()
-        self._init_agent()
+        self._init_world(styles=run_styles)
+        self._init_agent(labels=run_styles)
 
     @classmethod
     def from_config(cls, path: str | os.PathLike, config: RecordingConfig,

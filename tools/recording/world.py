@@ -113,12 +113,14 @@ class WorldLogging:
     image_every: int
     jpeg_quality: int
 
-    def _init_world(self) -> None:
+    def _init_world(self, *, styles: bool = True) -> None:
         self._n_scene = {"litter": 0, "obstacle": 0}
         self._trajectory: list[np.ndarray] = []
         self._trajectory_episode: int | None = None
         self._pinhole: tuple | None = None
         self.rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+        if not styles:
+            return
         # Style that never changes is logged once, statically: per-step rows then carry
         # only the geometry (smaller files, fewer conversions per step).
         for path, style in (
