@@ -456,6 +456,34 @@ CASES: list[tuple[str, list[str], str]] = [
     ("eval-gaze look", ["eval-gaze", "--policy", P % "good", "--scene", S % "green_litter",
                         "--out", "{out}"], "cannot be told from the grass"),
 ] + [
+    # --- scene view (issue 17) -----------------------------------------------------------------
+    ("scene view no spec", ["scene", "view"], "SPEC"),
+    ("scene view preset", ["scene", "view", "nosuchpreset", "--no-serve", "--out", "{out}"],
+     "nosuchpreset"),
+    ("scene view seed -1", ["scene", "view", "small", "--seed", "-1", "--no-serve", "--out",
+                            "{out}"], "--seed"),
+    ("scene view views 99", ["scene", "view", "small", "--views", "99", "--no-serve", "--out",
+                             "{out}"], "--views"),
+    ("scene view ego 5000", ["scene", "view", "small", "--ego-width", "5000", "--no-serve",
+                             "--out", "{out}"], "--ego-width"),
+    ("scene view no-serve without out", ["scene", "view", "small", "--no-serve"], "--out"),
+    ("scene view out not empty", ["scene", "view", "small", "--no-serve", "--out", "{full}"],
+     "not empty"),
+    ("scene view out file", ["scene", "view", "small", "--no-serve", "--out", "{file}"],
+     "not a folder"),
+    ("scene view out locked", ["scene", "view", "small", "--no-serve", "--force", "--out",
+                               "{locked}"], "in use"),
+    ("scene view port 0", ["scene", "view", "small", "--port", "0"], "--port"),
+    ("scene view bind", ["scene", "view", "small", "--web", "--bind", "localhost"], "--bind"),
+    ("scene view same ports", ["scene", "view", "small", "--web", "--port", "{free1}",
+                               "--web-port", "{free1}"], "must differ"),
+    ("scene view port taken", ["scene", "view", "small", "--web", "--port", "{port}",
+                               "--web-port", "{free2}"], "already in use"),
+] + [
+    (f"scene view spec {name}", ["scene", "view", S % name, "--no-serve", "--out", "{out}"],
+     needle)
+    for name, (_, needle) in {**SPECS, **LOOKS}.items()
+] + [
     # --- replay --------------------------------------------------------------------------------
     ("replay missing", ["replay", "{out}"], "no such run folder"),
     ("replay folder without rrd", ["replay", "{full}"], "no run.rrd"),
