@@ -241,3 +241,43 @@ def test_scene_view_serves_and_stops_by_pid(tmp_path):
     for p in (web_port, port):   # nothing of the viewer is left listening
         with pytest.raises(OSError):
             socket.create_connection(("127.0.0.1", p), timeout=2).close()
+
+
+def test_replay_screenshot_of_a_scene_uses_the_scene_layout(winding, tmp_path, monkeypatch):
+    """`walter replay scene.rrd --screenshot` lays a scene recording out as `scene view`
+    does (3-D camera behind the start, looking along the walkway), not as a train run."""
+    from tools.recording import scene, screenshot
+
+    build, rec = winding
+    layout = json.loads((build / "layout.json").read_text())
+    calls = []
+    real = scene.scene_blueprint
+
+    def spy(**kwargs):
+        calls.append(kwargs)
+        return real(**kwargs)
+
+    monkeypatch.setattr(scene, "scene_blueprint", spy)
+    monkeypatch.setattr(screenshot, "find_browser", lambda: "chromium")
+    monkeypatch.setattr(screenshot, "capture", lambda url, **kw: b"png")
+    served = []
+
+    class Served:
+        def __init__(self, files, **kw):
+            served.append(files)
+
+        def __enter__(self):
+            return "http://127.0.0.1:1/"
+
+        def __exit__(self, *exc):
+            return False
+
+    monkeypatch.setattr(screenshot, "served", Served)
+    screenshot.screenshot(rec.path, tmp_path / "shot.png")
+    assert (tmp_path / "shot.png").read_bytes() == b"png"
+    assert len(calls) == 1 and calls[0]["compact"] is True
+    position, target = (np.asarray(v) for v in calls[0]["eye"])
+    start = np.asarray(layout["start_xy"])
+    forward = (target[:2] - start) / np.linalg.norm(target[:2] - start)
+    assert np.dot(position[:2] - start, forward) < -3 and position[2] > 2   # behind, above
+    assert served[0][0] == rec.path and served[0][1].suffix == ".rbl"
