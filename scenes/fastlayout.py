@@ -38,7 +38,7 @@ def generate_layout(cfg: layout_lib.LayoutConfig, rng: np.random.Generator
     """The layout ``scenes.layout.generate_layout(cfg, rng)`` draws; leaves ``rng`` in the
     same state."""
     before = rng.bit_generator.state
-    centerline = layout_lib.make_centerline(cfg, rng)
+    centerline, curvature = layout_lib.make_walkway(cfg, rng)
     n_litter = int(rng.integers(cfg.litter_count[0], cfg.litter_count[1] + 1))
     n_obstacle = int(rng.integers(cfg.obstacle_count[0], cfg.obstacle_count[1] + 1))
     n = n_litter + n_obstacle
@@ -50,7 +50,7 @@ def generate_layout(cfg: layout_lib.LayoutConfig, rng: np.random.Generator
         lo, hi = cfg.start_along_m + cfg.start_clear_m, cfg.length_m - cfg.end_margin_m
         along = lo + (hi - lo) * u[0::2]
         offset = -cfg.band_m + (cfg.band_m - -cfg.band_m) * u[1::2]
-        candidates, _ = layout_lib.point_at(centerline, along, offset)
+        candidates, _ = layout_lib.point_at(centerline, along, offset, curvature)
         kept = _accept(candidates, n, cfg.min_separation_m)
         if kept is None:   # rare: more rejections than drawn — the reference, from the start
             rng.bit_generator.state = before
@@ -59,9 +59,11 @@ def generate_layout(cfg: layout_lib.LayoutConfig, rng: np.random.Generator
         rng.random(2 * (kept[-1] + 1))   # advance past exactly the attempts used
         xy = candidates[kept]
     order = rng.permutation(len(xy))
-    start_xy, tangent = layout_lib.point_at(centerline, cfg.start_along_m, cfg.start_offset_m)
+    start_xy, tangent = layout_lib.point_at(centerline, cfg.start_along_m, cfg.start_offset_m,
+                                           curvature)
     return layout_lib.Layout(
         centerline=centerline, width_m=cfg.width_m,
         litter_xy=xy[order[:n_litter]], obstacle_xy=xy[order[n_litter:]],
         object_radius_m=cfg.object_radius_m, start_xy=start_xy[0],
-        start_heading=float(wrap_angle(tangent[0] + np.radians(cfg.start_heading_deg))))
+        start_heading=float(wrap_angle(tangent[0] + np.radians(cfg.start_heading_deg))),
+        curvature=curvature)

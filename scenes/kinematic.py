@@ -241,6 +241,9 @@ class KinematicWalkway:
         if len(lengths) != 1:
             raise ValueError(f"centre lines of {sorted(lengths)} vertices: a batch needs one count")
         self._centerline = np.stack([lay.centerline for lay in self.layouts])
+        # runs whose walkway has arcs: their truth and on-walkway test are scenes.layout's
+        self._curved = [b for b, lay in enumerate(self.layouts)
+                        if lay.curvature is not None and np.any(lay.curvature)]
         self._segments = _segments(self._centerline)
         seg = self._segments[1]
         # walkway_pose's math.atan2 of the nearest piece (the C library's; numpy's differs)
@@ -306,6 +309,9 @@ class KinematicWalkway:
             for b in np.flatnonzero(((t_raw >= 1.0) & (j < n_pieces - 1))
                                     | ((t_raw <= 0.0) & (j > 0))):
                 offset[b], yaw[b] = layout_lib.walkway_tangent(self._centerline[b], xy[b])
+            for b in self._curved:   # arcs: the exact truth on the circle
+                offset[b], yaw[b] = layout_lib.walkway_tangent(
+                    self._centerline[b], xy[b], self.layouts[b].curvature)
             truth[:, 2, 0] = offset
             truth[:, 2, 1] = wrap_angle(heading - yaw)
             self._truth = truth
@@ -316,7 +322,11 @@ class KinematicWalkway:
         dist, _, j, t_raw = self._projection
         n_seg = self._centerline.shape[1] - 1
         beyond = ((j == 0) & (t_raw < 0)) | ((j == n_seg - 1) & (t_raw > 1))
-        return (dist <= self._width / 2) & ~beyond
+        on = (dist <= self._width / 2) & ~beyond
+        for b in self._curved:
+            lay = self.layouts[b]
+            on[b] = layout_lib.on_walkway(lay.centerline, lay.width_m, self.xy[b], lay.curvature)
+        return on
 
     # --- one decision step -----------------------------------------------------------
     def step(self, actions) -> StepOutcome:

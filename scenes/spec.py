@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from scenes.layout import LayoutConfig, check_placement
+from scenes.layout import PIECE_KINDS, LayoutConfig, WalkwayPiece, check_placement
 from modules.errors import UserError
 
 ASSETS_DIR = Path(__file__).resolve().parent.parent / "assets"
@@ -54,6 +54,10 @@ _SCHEMA: dict[str, dict[str, tuple[str | None, str]]] = {
               "heading_deg": ("start_heading_deg", "float")},
     "templates": {kind: (None, "str") for kind in TEMPLATE_KINDS},
 }
+_PIECE_KEYS = {"kind": "str", "length_m": "float", "turn_deg": "float"}
+"""Keys of one ``[[walkway.piece]]`` table and their kinds."""
+_POLYLINE_KEYS = ("segment_length_m", "max_turn_deg", "max_heading_deg")
+"""[walkway] keys of the random polyline, which explicit pieces replace."""
 MAX_SEED = 2**32 - 1
 """Largest layout seed (dm_control's ``RandomState`` takes 32-bit seeds)."""
 MIN_THICKNESS_M = 1e-4
@@ -122,11 +126,15 @@ def _read_fields(path: Path, data: dict) -> tuple[dict, dict]:
         else:
             items = [(key, "", key, value)]
         for label, section, name, val in items:
+            if section == "walkway" and name == "piece":
+                layout["pieces"] = _read_pieces(path, val)
+                continue
             schema = _SCHEMA[section]
             if name not in schema:
                 where = f"[{section}]" if section else "the top level"
+                extra = ", piece (a [[walkway.piece]] list)" if section == "walkway" else ""
                 raise UserError(f"{path}: {label}: unknown key; allowed in {where}: "
-                                 f"{', '.join(schema)}")
+                                 f"{', '.join(schema)}{extra}")
             field, kind = schema[name]
             if not _check_type(val, kind):
                 raise UserError(f"{path}: {label} = {val!r}: wrong type; allowed: {_ALLOWED[kind]}")
@@ -139,7 +147,41 @@ def _read_fields(path: Path, data: dict) -> tuple[dict, dict]:
                 top[name] = val
             else:
                 layout[field] = tuple(val) if kind == "range" else float(val) if kind == "float" else val
+    if "pieces" in layout:
+        for key in _POLYLINE_KEYS:
+            if key in layout:
+                raise UserError(f"{path}: [walkway] {key}: shapes the random polyline; "
+                                "allowed: either [[walkway.piece]] tables or "
+                                f"{', '.join(_POLYLINE_KEYS)}, not both")
+        layout.setdefault("length_m", sum(p.length_m for p in layout["pieces"]))
     return top, {"layout": layout, "templates": templates}
+
+
+def _read_pieces(path: Path, value: Any) -> tuple[WalkwayPiece, ...]:
+    """The ``[[walkway.piece]]`` tables as WalkwayPieces (one-line errors naming the piece)."""
+    if not (isinstance(value, list) and value and all(isinstance(v, dict) for v in value)):
+        raise UserError(f"{path}: [walkway] piece = {value!r}: wrong type; allowed: one or more "
+                        "[[walkway.piece]] tables (kind, length_m, turn_deg)")
+    pieces = []
+    for i, table in enumerate(value):
+        label = f"[[walkway.piece]] {i}"
+        for key, val in table.items():
+            if key not in _PIECE_KEYS:
+                raise UserError(f"{path}: {label}: {key}: unknown key; allowed: "
+                                f"{', '.join(_PIECE_KEYS)}")
+            if not _check_type(val, _PIECE_KEYS[key]):
+                raise UserError(f"{path}: {label}: {key} = {val!r}: wrong type; allowed: "
+                                f"{_ALLOWED[_PIECE_KEYS[key]]}")
+        for key in ("kind", "length_m"):
+            if key not in table:
+                raise UserError(f"{path}: {label}: {key} missing; allowed: kind "
+                                f"({' | '.join(PIECE_KINDS)}), length_m, turn_deg")
+        try:
+            pieces.append(WalkwayPiece(kind=table["kind"], length_m=float(table["length_m"]),
+                                       turn_deg=float(table.get("turn_deg", 0.0))))
+        except ValueError as exc:
+            raise UserError(f"{path}: {label}: {exc}") from None
+    return tuple(pieces)
 
 
 def _resolve_template(path: Path, kind: str, text: str) -> Path:
@@ -203,6 +245,8 @@ def load_spec(spec: str | Path, *, check_templates: bool = True) -> SceneSpec:
             for key, (field, _) in keys.items():
                 if field and msg.startswith(f"{field}="):
                     msg = f"[{section}] {key}" + msg[len(field):]
+        if msg.startswith("pieces="):
+            msg = "[[walkway.piece]] " + msg[len("pieces="):]
         raise UserError(f"{path}: {msg}") from None
     try:
         check_placement(layout)
