@@ -49,10 +49,11 @@ def annotate(rgb: np.ndarray, measurements: Mapping[str, Measurement], *,
             u, v = m.extras["pixel"]
             cv2.circle(img, (int(u * scale), int(v * scale)), 3, col, -1)
         if m.seen and "edge_lines_px" in m.extras:
-            for line in m.extras["edge_lines_px"]:
-                if np.isfinite(line).all():
-                    p0, p1 = (tuple(int(round(c * scale)) for c in pt) for pt in line)
-                    cv2.line(img, p0, p1, col, 1, cv2.LINE_AA)
+            for line in m.extras["edge_lines_px"]:   # polylines (k, 2) per edge
+                for q0, q1 in zip(line[:-1], line[1:]):
+                    if np.isfinite(q0).all() and np.isfinite(q1).all():
+                        p0, p1 = (tuple(int(round(c * scale)) for c in pt) for pt in (q0, q1))
+                        cv2.line(img, p0, p1, col, 1, cv2.LINE_AA)
     strip = np.empty((text_strip_px(len(measurements)), img.shape[1], 3), np.uint8)
     strip[:] = STRIP_RGB
     for k, (name, m) in enumerate(measurements.items()):

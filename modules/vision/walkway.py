@@ -71,6 +71,22 @@ class WalkwayRoutineConfig:
     """Floor on the offset standard deviation, metres."""
     min_sigma_heading_deg: float = 0.5
     """Floor on the heading standard deviation, degrees."""
+    max_curvature_per_m: float = 0.25
+    """Largest |curvature| of the fitted edges (1/m; 0.25 = a 4 m radius); 0 = straight
+    edges only (the parallel-line fit)."""
+    curvature_steps: int = 5
+    """Grid values of the curvature search on each side of 0 (spaced quadratically up to
+    max_curvature_per_m, denser near straight)."""
+    curvature_prior_sigma_per_m: float = 0.1
+    """Standard deviation (1/m) of the zero-mean prior on the curvature, which keeps
+    straight walkways straight when the edges are short or noisy."""
+    straight_below_sigmas: float = 2.0
+    """A fitted curvature within this many of its standard deviations of 0 is not
+    significant: the edges are refitted as straight lines (kappa = 0), which keeps a
+    straight walkway's accuracy. 0 = always keep the curved fit."""
+    grid_points: int = 80
+    """The (theta, kappa) grid search runs on at most this many evenly subsampled edge
+    points (the Gauss-Newton fit on all)."""
     side_min_cos: float = 0.3
     """After the direction search, edge points whose step to the grey side is more
     along the walkway than across (|cos| to the normal below this) are dropped: they
@@ -90,6 +106,14 @@ class WalkwayRoutineConfig:
                   "angle_step_deg"):
             if not getattr(self, f) > 0:
                 raise ValueError(f"{f}={getattr(self, f)}: must be > 0")
+        if not (self.max_curvature_per_m >= 0 and self.curvature_prior_sigma_per_m > 0
+                and self.curvature_steps >= 1 and self.straight_below_sigmas >= 0
+                and self.grid_points >= 3):
+            raise ValueError(f"max_curvature_per_m={self.max_curvature_per_m}, "
+                             f"curvature_prior_sigma_per_m={self.curvature_prior_sigma_per_m}, "
+                             f"curvature_steps={self.curvature_steps}, straight_below_sigmas="
+                             f"{self.straight_below_sigmas}, grid_points={self.grid_points}: "
+                             "must be >= 0, > 0, >= 1, >= 0, >= 3")
         if self.min_edge_points < 3:
             raise ValueError(f"min_edge_points={self.min_edge_points}: must be >= 3")
         if not 0.0 <= self.side_min_cos < 1.0:
@@ -156,102 +180,184 @@ class WalkwayRoutine:
         fit = self._fit(p, g, cov)
         if fit is None:
             return Measurement.not_seen(n_edge_points=len(p))
-        theta, c_l, c_r, cov3, n_l, n_r = fit
-        # choose the direction branch nearest the prior: heading = -theta
+        theta, kappa, c_l, c_r, cov4, n_l, n_r = fit
+        # choose the direction branch nearest the prior: heading = -theta (walked the other
+        # way the reference circle turns the other way and left and right swap)
         if abs(wrap_angle(-theta - heading_prior_rad)) > abs(wrap_angle(-(theta + np.pi) - heading_prior_rad)):
-            theta, c_l, c_r, n_l, n_r = theta + np.pi, -c_r, -c_l, n_r, n_l
+            theta, kappa, c_l, c_r, n_l, n_r = theta + np.pi, -kappa, -c_r, -c_l, n_r, n_l
         value = np.array([-(c_l + c_r) / 2.0, float(wrap_angle(-theta))])
-        a = np.array([[0.0, -0.5, -0.5], [-1.0, 0.0, 0.0]])
-        cov2 = a @ cov3 @ a.T + np.diag([c.min_sigma_offset_m**2,
+        a = np.array([[0.0, 0.0, -0.5, -0.5], [-1.0, 0.0, 0.0, 0.0]])
+        cov2 = a @ cov4 @ a.T + np.diag([c.min_sigma_offset_m**2,
                                          np.deg2rad(c.min_sigma_heading_deg)**2])
         flags = frozenset({"one_edge"} if min(n_l, n_r) < 3 else ()) | frozenset(
             {"far_edges"} if far else ())
         extras = {"n_edge_points": len(p), "n_left": n_l, "n_right": n_r,
                   "width_m": c_l - c_r, "theta_rad": theta, "c_left_m": c_l, "c_right_m": c_r,
-                  "edge_lines_px": self._edge_lines_px(theta, c_l, c_r, intrinsics, pos, rot)}
+                  "curvature_per_m": kappa,
+                  "edge_lines_px": self._edge_lines_px(theta, kappa, c_l, c_r, intrinsics,
+                                                       pos, rot)}
         return Measurement(value=value, covariance=cov2, seen=True, flags=flags, extras=extras)
 
     def _fit(self, p, g, cov):
-        """Grid search + weighted Gauss-Newton of two parallel lines (see module docstring).
+        """Grid search + weighted Gauss-Newton of two concentric edges (module docstring).
 
         p: (N, 2) ground points, g: (N, 2) steps towards the grey side, cov: (N, 2, 2).
-        Returns (theta, c_left, c_right, cov (3, 3) of (theta, c_l, c_r), n_left, n_right).
+        Returns (theta, kappa, c_left, c_right, cov (4, 4) of (theta, kappa, c_l, c_r),
+        n_left, n_right).
         """
         c = self.config
         thetas = np.deg2rad(np.arange(0.0, 180.0, c.angle_step_deg))
-        normals = np.stack([-np.sin(thetas), np.cos(thetas)], -1)  # (T, 2)
-        s = normals @ p.T  # (T, N)
-        n0, n1 = normals[:, :1], normals[:, 1:]
-        var = n0**2 * cov[:, 0, 0] + 2 * n0 * n1 * cov[:, 0, 1] + n1**2 * cov[:, 1, 1] + 1e-6
-        right = (normals @ g.T) > 0  # grey on the +n (left) side -> right edge
+        if c.max_curvature_per_m > 0:
+            half = c.max_curvature_per_m * (np.arange(1, c.curvature_steps + 1)
+                                            / c.curvature_steps) ** 2
+            kappas = np.concatenate([-half[::-1], [0.0], half])
+        else:
+            kappas = np.zeros(1)
+        tt, kk = np.meshgrid(thetas, kappas, indexing="ij")
+        tt, kk = tt.ravel(), kk.ravel()                                   # (G,)
+        sub = np.arange(len(p))
+        if len(p) > c.grid_points:   # the search on an even subsample, the fit on all
+            sub = np.linspace(0, len(p) - 1, c.grid_points).astype(int)
+        ps, gs, cs = p[sub], g[sub], cov[sub]
+        d, ga, gb = _distance_parts(ps, tt[:, None], kk[:, None])        # (G, n) each
+        ct, st = np.cos(tt)[:, None], np.sin(tt)[:, None]
+        along_g = gs[:, 0] * ct + gs[:, 1] * st                           # t.g, n.g (G, n)
+        across_g = -gs[:, 0] * st + gs[:, 1] * ct
+        right = ga * along_g + gb * across_g > 0  # grey on the +d (left) side -> right edge
+        # point variance across the edge, along the straight normal (weights only)
+        var = st**2 * cs[:, 0, 0] - 2 * st * ct * cs[:, 0, 1] + ct**2 * cs[:, 1, 1] + 1e-6
         w = 1.0 / var
-        cost = np.zeros(len(thetas))
+        cost = np.zeros(len(tt))
         for grp in (right, ~right):
             wg = w * grp
             sw = wg.sum(1) + 1e-12
-            mean = (wg * s).sum(1) / sw
-            cost += (wg * (s - mean[:, None])**2).sum(1)
+            mean = (wg * d).sum(1) / sw
+            cost += (wg * (d - mean[:, None])**2).sum(1)
+        cost += (kk / c.curvature_prior_sigma_per_m) ** 2
         k = int(np.argmin(cost))
-        theta, is_right = thetas[k], right[k]
-        across = np.abs(normals[k] @ g.T) / (np.linalg.norm(g, axis=1) + 1e-12)
+        theta, kappa = tt[k], kk[k]
+        _, grad = signed_distance(p, theta, kappa)
+        is_right = np.einsum("ni,ni->n", grad, g) > 0
+        across = np.abs(np.einsum("ni,ni->n", grad, g)) / (np.linalg.norm(g, axis=1) + 1e-12)
         keep = across >= c.side_min_cos
         if keep.sum() < c.min_edge_points:
             return None
         for iters in (3, 2):  # fit, trim 3-sigma outliers, refit once
-            sol = self._gauss_newton(theta, p[keep], is_right[keep], cov[keep], iters)
+            sol = self._gauss_newton(theta, kappa, p[keep], is_right[keep], cov[keep], iters)
             if sol is None:
                 return None
-            theta, c_l, c_r, cov3, res = sol
+            theta, kappa, c_l, c_r, cov4, res = sol
             new_keep = keep.copy()
             new_keep[keep] = np.abs(res) < 3.0 * max(1.0, np.sqrt(np.mean(res**2)))
             if new_keep.sum() < c.min_edge_points or new_keep.sum() == keep.sum():
                 break
             keep = new_keep
+        if kappa != 0 and abs(kappa) < c.straight_below_sigmas * np.sqrt(cov4[1, 1]):
+            sol = self._gauss_newton(theta, 0.0, p[keep], is_right[keep], cov[keep], 3,
+                                     straight=True)
+            if sol is not None:
+                theta, kappa, c_l, c_r, cov4, _ = sol
         n_r = int((is_right & keep).sum())
-        return theta, c_l, c_r, cov3, int(keep.sum()) - n_r, n_r
+        return theta, kappa, c_l, c_r, cov4, int(keep.sum()) - n_r, n_r
 
-    def _gauss_newton(self, theta, p, is_right, cov, iters: int = 4):
-        """Weighted LS of (theta, c_l, c_r); returns them, their covariance, normalised residuals."""
+    def _gauss_newton(self, theta, kappa, p, is_right, cov, iters: int = 4,
+                      straight: bool = False):
+        """Weighted LS of (theta, kappa, c_l, c_r): point residuals d(p) - c_side, the width
+        prior (c_l - c_r = width_m) and the curvature prior (kappa = 0); kappa stays 0 when
+        max_curvature_per_m is 0 or ``straight``. Returns them, their covariance (4, 4) and the normalised
+        point residuals."""
         c = self.config
+        curved = c.max_curvature_per_m > 0 and not straight
+        k = 4 if curved else 3
         right = is_right.astype(float)
-        n = np.array([-np.sin(theta), np.cos(theta)])
-        c_r = np.median(p[is_right] @ n) if is_right.any() else np.median(p @ n) - c.width_m
-        c_l = np.median(p[~is_right] @ n) if (~is_right).any() else c_r + c.width_m
+        d, _ = signed_distance(p, theta, kappa)
+        c_r = np.median(d[is_right]) if is_right.any() else np.median(d) - c.width_m
+        c_l = np.median(d[~is_right]) if (~is_right).any() else c_r + c.width_m
+        h_step = 1e-6
         for _ in range(iters):
-            n = np.array([-np.sin(theta), np.cos(theta)])
-            t = np.array([np.cos(theta), np.sin(theta)])
-            sig = np.sqrt(np.einsum("i,nij,j->n", n, cov, n) + 1e-6)
-            jac = np.zeros((len(p) + 1, 3))
-            jac[:-1, 0] = -(p @ t)
-            jac[:-1, 1] = right - 1.0
-            jac[:-1, 2] = -right
-            jac[-1] = [0.0, 1.0, -1.0]
-            res = np.append(p @ n - np.where(is_right, c_r, c_l), (c_l - c_r) - c.width_m)
+            d, grad = signed_distance(p, theta, kappa)
+            sig = np.sqrt(np.einsum("ni,nij,nj->n", grad, cov, grad) + 1e-6)
+            jac = np.zeros((len(p) + 1 + curved, k))
+            jac[:len(p), 0] = (signed_distance(p, theta + h_step, kappa)[0]
+                               - signed_distance(p, theta - h_step, kappa)[0]) / (2 * h_step)
+            jac[:len(p), k - 2] = right - 1.0
+            jac[:len(p), k - 1] = -right
+            jac[len(p), k - 2:] = [1.0, -1.0]
+            res = np.append(d - np.where(is_right, c_r, c_l), (c_l - c_r) - c.width_m)
             sig_all = np.append(sig, c.width_prior_sigma_m)
+            if curved:
+                jac[:len(p), 1] = (signed_distance(p, theta, kappa + h_step)[0]
+                                   - signed_distance(p, theta, kappa - h_step)[0]) / (2 * h_step)
+                jac[-1, 1] = 1.0
+                res = np.append(res, kappa)
+                sig_all = np.append(sig_all, c.curvature_prior_sigma_per_m)
             jw, rw = jac / sig_all[:, None], res / sig_all
-            h = jw.T @ jw
             try:
-                cov3 = np.linalg.inv(h)
+                cov_k = np.linalg.inv(jw.T @ jw)
             except np.linalg.LinAlgError:
                 return None
-            delta = -cov3 @ (jw.T @ rw)
-            theta, c_l, c_r = theta + delta[0], c_l + delta[1], c_r + delta[2]
+            delta = -cov_k @ (jw.T @ rw)
+            theta, c_l, c_r = theta + delta[0], c_l + delta[k - 2], c_r + delta[k - 1]
+            if curved:
+                kappa = float(np.clip(kappa + delta[1], -2 * c.max_curvature_per_m,
+                                      2 * c.max_curvature_per_m))
             if np.abs(delta).max() < 1e-7:
                 break
-        n = np.array([-np.sin(theta), np.cos(theta)])
-        res = (p @ n - np.where(is_right, c_r, c_l)) / sig
+        d, grad = signed_distance(p, theta, kappa)
+        sig = np.sqrt(np.einsum("ni,nij,nj->n", grad, cov, grad) + 1e-6)
+        res = (d - np.where(is_right, c_r, c_l)) / sig
         chi2 = max(1.0, float(np.mean(res**2)))
-        return theta, c_l, c_r, cov3 * chi2, res
+        cov4 = np.zeros((4, 4))
+        idx = [0, 1, 2, 3] if curved else [0, 2, 3]
+        cov4[np.ix_(idx, idx)] = cov_k * chi2
+        return theta, kappa, c_l, c_r, cov4, res
 
     @staticmethod
-    def _edge_lines_px(theta, c_l, c_r, intr, pos, rot, near_m=1.0, far_m=15.0):
-        """Pixel endpoints (2, 2, 2) [edge L/R, near/far, (u, v)] of the fitted edges."""
-        t = np.array([np.cos(theta), np.sin(theta)])
-        n = np.array([-t[1], t[0]])
+    def _edge_lines_px(theta, kappa, c_l, c_r, intr, pos, rot, near_m=1.0, far_m=15.0, k=8):
+        """Pixel polylines (2, k, 2) [edge L/R, near..far, (u, v)] of the fitted edges: k
+        points of each edge circle from near_m to far_m (along it) ahead of the camera."""
         out = []
         for cc in (c_l, c_r):
-            base = cc * n
-            a = base + t * (t @ (pos[:2] - base))  # foot of the camera on the line
-            ends = np.array([a + near_m * t, a + far_m * t])
-            out.append(project(np.c_[ends, np.zeros(2)], intr, pos, rot))
+            pts = _edge_points(theta, kappa, cc, pos[:2], np.linspace(near_m, far_m, k))
+            out.append(project(np.c_[pts, np.zeros(k)], intr, pos, rot))
         return np.array(out)
+
+
+def _distance_parts(p, theta, kappa):
+    """(d, grad.t, grad.n) of :func:`signed_distance`, without building the gradient."""
+    ct, st = np.cos(theta), np.sin(theta)
+    a = p[..., 0] * ct + p[..., 1] * st
+    b = -p[..., 0] * st + p[..., 1] * ct
+    q = np.sqrt((1 - kappa * b) ** 2 + (kappa * a) ** 2)
+    return (2 * b - kappa * (a * a + b * b)) / (1 + q), -kappa * a / q, (1 - kappa * b) / q
+
+
+def signed_distance(p: np.ndarray, theta, kappa):
+    """Signed distance d (left +) of ground points p (N, 2) from the circle through the
+    origin with direction theta and curvature kappa (a line for kappa = 0), and its
+    gradient (unit; n at the origin). theta, kappa: scalars or (G, 1) arrays → (G, N).
+
+    d = (2 b - kappa (a^2 + b^2)) / (1 + q), q = sqrt((1 - kappa b)^2 + kappa^2 a^2),
+    a = p.t, b = p.n: the circle's 1/kappa - |p - centre| without cancellation.
+    grad d = (-kappa a t + (1 - kappa b) n) / q."""
+    ct, st = np.cos(theta), np.sin(theta)
+    d, ga, gb = _distance_parts(p, theta, kappa)
+    grad = np.stack([ga * ct - gb * st, ga * st + gb * ct], axis=-1)
+    return d, grad
+
+
+def _edge_points(theta, kappa, level, start, s):
+    """Ground points (k, 2) of the level set d = level of the reference circle, at arc
+    lengths s along it from its point nearest ``start`` (2,)."""
+    t = np.array([np.cos(theta), np.sin(theta)])
+    n = np.array([-t[1], t[0]])
+    if abs(kappa) < 1e-9:
+        base = level * n
+        foot = base + t * (t @ (start - base))
+        return foot + s[:, None] * t
+    centre = n / kappa
+    rho = abs(1.0 / kappa - level)        # the level set's radius about the centre
+    v = start - centre
+    # along t at the origin: counter-clockwise about the centre for kappa > 0
+    ang = np.arctan2(v[1], v[0]) + np.sign(kappa) * s / rho
+    return centre + rho * np.stack([np.cos(ang), np.sin(ang)], axis=1)

@@ -80,7 +80,7 @@ def test_edge_lines_project_onto_the_image(scene):
     pose = Pose()
     m = _measure(scene, pose)
     lines = m.extras["edge_lines_px"]
-    assert lines.shape == (2, 2, 2) and np.isfinite(lines).all()
+    assert lines.shape == (2, 8, 2) and np.isfinite(lines).all()
     # the left edge appears left of the right edge near the feet
     assert lines[0, 0, 0] < lines[1, 0, 0]
 
