@@ -15,8 +15,6 @@ what rendered perception renders, posed from the MuJoCo-free world (``scenes.kin
 """
 from __future__ import annotations
 
-import math
-
 import mujoco
 import numpy as np
 from dm_control import mjcf
@@ -25,10 +23,6 @@ from scenes.arena import _GROUND_MARGIN_M, SidewalkArena, _yaw_quat, walkway_pie
 
 HIDDEN_Z_M = -10.0
 """Height of spare props and bend discs (below the opaque ground, like collected litter)."""
-
-
-def _n_pieces(cfg) -> int:
-    return max(1, math.ceil(cfg.length_m / cfg.segment_length_m))
 
 
 class PooledArena(SidewalkArena):
@@ -41,7 +35,7 @@ class PooledArena(SidewalkArena):
         for geom in [g for g in self._pieces if g.name.startswith("bend_")]:
             geom.remove()   # every joint gets its disc, in joint order (hidden if straight)
             self._pieces.remove(geom)
-        for i in range(1, _n_pieces(self._spec.layout)):
+        for i in range(1, self._spec.layout.n_pieces):
             self._pieces.append(self._walkway.worldbody.add(
                 "geom", name=f"bend_{i}", type="cylinder",
                 size=[self._layout.width_m / 2, half_t], pos=[0.0, 0.0, HIDDEN_Z_M], **attrs))

@@ -74,7 +74,7 @@ class WalkwayRoutineConfig:
     max_curvature_per_m: float = 0.25
     """Largest |curvature| of the fitted edges (1/m; 0.25 = a 4 m radius); 0 = straight
     edges only (the parallel-line fit)."""
-    curvature_steps: int = 5
+    curvature_steps: int = 4
     """Grid values of the curvature search on each side of 0 (spaced quadratically up to
     max_curvature_per_m, denser near straight)."""
     curvature_prior_sigma_per_m: float = 0.1
@@ -84,7 +84,7 @@ class WalkwayRoutineConfig:
     """A fitted curvature within this many of its standard deviations of 0 is not
     significant: the edges are refitted as straight lines (kappa = 0), which keeps a
     straight walkway's accuracy. 0 = always keep the curved fit."""
-    grid_points: int = 80
+    grid_points: int = 48
     """The (theta, kappa) grid search runs on at most this many evenly subsampled edge
     points (the Gauss-Newton fit on all)."""
     side_min_cos: float = 0.3

@@ -8,7 +8,7 @@ from scenes import fastlayout, layout as layout_lib
 from scenes.spec import load_spec
 
 
-@pytest.mark.parametrize("preset", ["default", "turns", "small", "sparse"])
+@pytest.mark.parametrize("preset", ["default", "turns", "small", "sparse", "curved"])
 def test_same_layouts_and_rng_state_as_the_reference(preset):
     cfg = load_spec(preset).layout
     for seed in range(25):

@@ -16,7 +16,7 @@ def _geoms(physics):
     return {m.id2name(i, "geom"): i for i in range(m.ngeom) if m.id2name(i, "geom")}
 
 
-@pytest.mark.parametrize("preset", ["default", "turns"])
+@pytest.mark.parametrize("preset", ["default", "turns", "curved"])
 def test_pooled_scene_matches_a_freshly_built_one(preset):
     env = make_env(preset, seed=0)
     scene = PooledScene(load_spec(preset), Avatar())

@@ -21,6 +21,8 @@ CASES = {  # name: (config, episodes)
                                rewards="litter=3,obstacle=0.6,walkway=1.2"), 12),
     "truth-turns-ahead": (TrainConfig(perception="truth", learner="variance", scene="turns",
                                       object_field_deg=90.0, seed=14, episodes=8), 8),
+    # arcs and a U-turn: the exact arc truth and on-walkway test on both paths
+    "truth-curved": (TrainConfig(perception="truth", scene="curved", seed=15, episodes=8), 8),
 }
 
 
