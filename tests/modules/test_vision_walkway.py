@@ -7,6 +7,7 @@ from vision_scenes import Pose, SceneRenderer, scene_xml
 
 from modules import discretize as dz
 from modules.vision import WalkwayRoutine, WalkwayRoutineConfig
+from modules.vision.walkway import signed_distance
 
 pytestmark = pytest.mark.render
 
@@ -105,3 +106,47 @@ def test_walkway_end_in_view_does_not_bias_the_fit():
     m = WalkwayRoutine().measure(rgb, scene.intrinsics, pos, rot)
     assert abs(m.value[0] - 0.3) < 0.05 and abs(np.rad2deg(m.value[1]) - 10.0) < 1.0
     assert m.extras["n_left"] + m.extras["n_right"] < m.extras["n_edge_points"]  # end dropped
+
+
+ARC_R = 8.0
+
+
+@pytest.fixture(scope="module")
+def arc_scene():
+    s = SceneRenderer(scene_xml(walkway_arc_radius_m=ARC_R), height=96, width=128)
+    yield s
+    s.close()
+
+
+@pytest.mark.parametrize("alpha_deg, r, h_deg", [(0.0, 8.0, 0.0), (20.0, 7.5, 10.0),
+                                                 (45.0, 8.6, -15.0), (90.0, 8.3, 5.0),
+                                                 (120.0, 7.2, -8.0)])
+def test_offset_and_heading_on_an_arc(arc_scene, alpha_deg, r, h_deg):
+    """A left circle of radius 8 m about (0, 8): the avatar at radius r, alpha along it,
+    turned h from the local tangent. Truth (scenes.layout's definitions): offset = R - r,
+    heading = h. The parallel-line fit (max_curvature_per_m = 0) is degrees off here."""
+    a = np.deg2rad(alpha_deg)
+    pose = Pose(x_m=r * np.sin(a), y_m=ARC_R - r * np.cos(a), heading_rad=a + np.deg2rad(h_deg))
+    rgb = arc_scene.render(pose)
+    pos, rot = pose.camera_in_ground()
+    m = WalkwayRoutine().measure(rgb, arc_scene.intrinsics, pos, rot)
+    assert m.seen
+    assert abs(m.value[0] - (ARC_R - r)) < 0.05
+    assert abs(np.rad2deg(m.value[1]) - h_deg) < 1.0
+    assert abs(m.extras["curvature_per_m"] - 1 / r) < 0.03
+    straight = WalkwayRoutine(WalkwayRoutineConfig(max_curvature_per_m=0.0)).measure(
+        rgb, arc_scene.intrinsics, pos, rot)
+    assert abs(np.rad2deg(straight.value[1]) - h_deg) > 5.0
+
+
+def test_signed_distance_hand_computed():
+    """The circle through the origin along +x with curvature 0.25 (centre (0, 4)): the
+    centre is 4 m left, (0, -1) 1 m right, (4, 4) on the circle; kappa = 0 is n.p."""
+    p = np.array([[0.0, 4.0 - 1e-9], [0.0, -1.0], [4.0, 4.0], [3.0, 2.0]])
+    d, grad = signed_distance(p, 0.0, 0.25)
+    np.testing.assert_allclose(d[:3], [4.0, -1.0, 0.0], atol=1e-8)
+    assert d[3] == pytest.approx(4.0 - np.hypot(3.0, 2.0))
+    np.testing.assert_allclose(grad[1], [0.0, 1.0])
+    np.testing.assert_allclose(grad[2], [-1.0, 0.0], atol=1e-12)
+    d0, _ = signed_distance(p, 0.3, 0.0)
+    np.testing.assert_allclose(d0, -p[:, 0] * np.sin(0.3) + p[:, 1] * np.cos(0.3))

@@ -31,11 +31,13 @@ def _rgba(c) -> str:
 def scene_xml(litter_xy=(), obstacle_xy=(), *, walkway_width_m: float = 2.0,
               walkway_y_m: float = 0.0, light_dir=(0.3, 0.2, -1.0), light_scale: float = 1.0,
               sky_rgb=((0.70, 0.82, 0.95), (0.85, 0.90, 0.97)),
-              walkway_end_x_m: float = 200.0) -> str:
+              walkway_end_x_m: float = 200.0, walkway_arc_radius_m: float | None = None) -> str:
     """MJCF text of a test scene; objects at world ground positions (x, y) in metres.
 
     light_scale multiplies the headlight and the directional light; sky_rgb is the
-    skybox gradient (rgb1, rgb2); the walkway spans x in [-200, walkway_end_x_m].
+    skybox gradient (rgb1, rgb2); the walkway spans x in [-200, walkway_end_x_m], or, with
+    walkway_arc_radius_m = R, is a circle of radius R about (0, R) turning left from the
+    origin along +x (1-degree mitred boxes from 30 degrees behind to 210 ahead).
     """
     half_len, mid_x = (walkway_end_x_m + 200.0) / 2, (walkway_end_x_m - 200.0) / 2
     amb, dif, sun = (f"{light_scale * x:g} " * 3 for x in (0.35, 0.35, 0.6))
@@ -48,6 +50,18 @@ def scene_xml(litter_xy=(), obstacle_xy=(), *, walkway_width_m: float = 2.0,
                 f'<geom name="{kind}{i}" type="cylinder" size="{RADIUS_M} {HEIGHT_M / 2}" '
                 f'pos="{x} {y} {HEIGHT_M / 2}" rgba="{_rgba(rgba)}"/>')
     ld = " ".join(f"{v:g}" for v in light_dir)
+    walkway = (f'<geom name="walkway" type="box" size="{half_len} {walkway_width_m / 2} 0.001" '
+               f'pos="{mid_x} {walkway_y_m} 0.001" rgba="{_rgba(WALKWAY_RGBA)}"/>')
+    if walkway_arc_radius_m is not None:
+        r, step = walkway_arc_radius_m, np.deg2rad(1.0)
+        half = r * np.sin(step / 2) + walkway_width_m / 2 * np.tan(step / 2)   # mitred
+        boxes = []
+        for i, a in enumerate(np.arange(-30, 210) * step + step / 2):
+            x, y = r * np.sin(a) * np.cos(step / 2), r - r * np.cos(a) * np.cos(step / 2)
+            boxes.append(f'<geom name="walkway{i}" type="box" size="{half:.6f} '
+                         f'{walkway_width_m / 2} 0.001" pos="{x:.6f} {y:.6f} 0.001" '
+                         f'euler="0 0 {np.rad2deg(a):.6f}" rgba="{_rgba(WALKWAY_RGBA)}"/>')
+        walkway = "".join(boxes)
     return f"""
 <mujoco>
   <statistic extent="1" center="0 0 0"/>
@@ -63,8 +77,7 @@ def scene_xml(litter_xy=(), obstacle_xy=(), *, walkway_width_m: float = 2.0,
   <worldbody>
     <light directional="true" dir="{ld}" diffuse="{sun}" castshadow="false"/>
     <geom name="grass" type="plane" size="200 200 0.1" rgba="{_rgba(GRASS_RGBA)}"/>
-    <geom name="walkway" type="box" size="{half_len} {walkway_width_m / 2} 0.001"
-          pos="{mid_x} {walkway_y_m} 0.001" rgba="{_rgba(WALKWAY_RGBA)}"/>
+    {walkway}
     {''.join(props)}
     <camera name="eye" pos="0 0 1.6" fovy="{FOVY_DEG}"/>
   </worldbody>
