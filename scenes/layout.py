@@ -183,7 +183,7 @@ class LayoutConfig:
                             f"{ARC_CHORD_DEG:g} deg)")
         for i, p in enumerate(self.pieces):
             if p.curvature_per_m and 1 / abs(p.curvature_per_m) <= self.width_m / 2:
-                raise UserError(f"pieces={i}: arc radius {1 / abs(p.curvature_per_m):.3g} m "
+                raise UserError(f"pieces=#{i + 1}: arc radius {1 / abs(p.curvature_per_m):.3g} m "
                                 f"(length_m {p.length_m:g} / turn_deg {p.turn_deg:g}); must be "
                                 f"> width_m / 2 = {self.width_m / 2:g} m")
         line, curv = pieces_centerline(self.pieces)

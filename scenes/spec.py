@@ -164,7 +164,7 @@ def _read_pieces(path: Path, value: Any) -> tuple[WalkwayPiece, ...]:
                         "[[walkway.piece]] tables (kind, length_m, turn_deg)")
     pieces = []
     for i, table in enumerate(value):
-        label = f"[[walkway.piece]] {i}"
+        label = f"[[walkway.piece]] #{i + 1}"
         for key, val in table.items():
             if key not in _PIECE_KEYS:
                 raise UserError(f"{path}: {label}: {key}: unknown key; allowed: "

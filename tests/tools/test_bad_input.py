@@ -47,6 +47,24 @@ SPECS = {   # name -> (file text or bytes, needle in the error)
     "not_toml": ("[walkway\n", "TOML"),
     "seed_too_large": ("seed = 5000000000\n", "seed"),                          # 12
     "separation_too_small": ("[objects]\nradius_m = 0.5\n", "min_separation_m"),
+    # explicit walkway pieces (issue 17)
+    "piece_kind": ("[[walkway.piece]]\nkind = \"spiral\"\nlength_m = 20.0\n", "spiral"),
+    "piece_no_length": ("[[walkway.piece]]\nkind = \"arc\"\n", "length_m missing"),
+    "piece_unknown_key": ("[[walkway.piece]]\nkind = \"arc\"\nlength_m = 20.0\nradius_m = 3.0\n",
+                          "radius_m"),
+    "piece_tight_arc": ("[[walkway.piece]]\nkind = \"straight\"\nlength_m = 20.0\n"
+                        "[[walkway.piece]]\nkind = \"arc\"\nlength_m = 1.0\nturn_deg = 180.0\n",
+                        "arc radius"),
+    "piece_corner_170": ("[[walkway.piece]]\nkind = \"straight\"\nlength_m = 20.0\n"
+                         "[[walkway.piece]]\nkind = \"straight\"\nlength_m = 20.0\n"
+                         "turn_deg = 170.0\n", "turn_deg"),
+    "pieces_overlap": ("[[walkway.piece]]\nkind = \"arc\"\nlength_m = 31.5\nturn_deg = 360.0\n"
+                       "[[walkway.piece]]\nkind = \"straight\"\nlength_m = 10.0\n",
+                       "overlaps itself"),
+    "pieces_and_polyline": ("[walkway]\nsegment_length_m = 5.0\n[[walkway.piece]]\n"
+                            "kind = \"straight\"\nlength_m = 20.0\n", "not both"),
+    "pieces_length": ("[walkway]\nlength_m = 50.0\n[[walkway.piece]]\nkind = \"straight\"\n"
+                      "length_m = 20.0\n", "pieces' total"),
 }
 LOOKS = {   # specs whose colours the visual routines cannot separate (issue 17)
     "green_litter": ("[templates]\nlitter = \"green.xml\"\n", "cannot be told from the grass"),

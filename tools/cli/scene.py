@@ -238,4 +238,5 @@ def _write(out: Path, spec, seed: int, xml: str, assets: dict, top, ego, layout,
         "object_radius_m": layout.object_radius_m,
         "centerline": layout.centerline.tolist(), "litter_xy": layout.litter_xy.tolist(),
         "obstacle_xy": layout.obstacle_xy.tolist(), "start_xy": layout.start_xy.tolist(),
-        "start_heading_rad": layout.start_heading})
+        "start_heading_rad": layout.start_heading,
+        "curvature_per_m": None if layout.curvature is None else layout.curvature.tolist()})
