@@ -273,21 +273,19 @@ class WalkwayRoutine:
         d, _ = signed_distance(p, theta, kappa)
         c_r = np.median(d[is_right]) if is_right.any() else np.median(d) - c.width_m
         c_l = np.median(d[~is_right]) if (~is_right).any() else c_r + c.width_m
-        h_step = 1e-6
         for _ in range(iters):
             d, grad = signed_distance(p, theta, kappa)
             sig = np.sqrt(np.einsum("ni,nij,nj->n", grad, cov, grad) + 1e-6)
             jac = np.zeros((len(p) + 1 + curved, k))
-            jac[:len(p), 0] = (signed_distance(p, theta + h_step, kappa)[0]
-                               - signed_distance(p, theta - h_step, kappa)[0]) / (2 * h_step)
+            d_theta, d_kappa = distance_derivatives(p, theta, kappa)
+            jac[:len(p), 0] = d_theta
             jac[:len(p), k - 2] = right - 1.0
             jac[:len(p), k - 1] = -right
             jac[len(p), k - 2:] = [1.0, -1.0]
             res = np.append(d - np.where(is_right, c_r, c_l), (c_l - c_r) - c.width_m)
             sig_all = np.append(sig, c.width_prior_sigma_m)
             if curved:
-                jac[:len(p), 1] = (signed_distance(p, theta, kappa + h_step)[0]
-                                   - signed_distance(p, theta, kappa - h_step)[0]) / (2 * h_step)
+                jac[:len(p), 1] = d_kappa
                 jac[-1, 1] = 1.0
                 res = np.append(res, kappa)
                 sig_all = np.append(sig_all, c.curvature_prior_sigma_per_m)
@@ -330,6 +328,20 @@ def _distance_parts(p, theta, kappa):
     b = -p[..., 0] * st + p[..., 1] * ct
     q = np.sqrt((1 - kappa * b) ** 2 + (kappa * a) ** 2)
     return (2 * b - kappa * (a * a + b * b)) / (1 + q), -kappa * a / q, (1 - kappa * b) / q
+
+
+def distance_derivatives(p: np.ndarray, theta: float, kappa: float):
+    """(dd/dtheta, dd/dkappa) (N,) each of :func:`signed_distance`: turning the frame by
+    theta moves (a, b) by (b, -a), so dd/dtheta = (grad.t) b - (grad.n) a = -a / q;
+    dd/dkappa = (-(a^2 + b^2)(1 + q) - (2b - kappa(a^2 + b^2)) dq/dkappa) / (1 + q)^2,
+    dq/dkappa = (kappa a^2 - (1 - kappa b) b) / q."""
+    ct, st = np.cos(theta), np.sin(theta)
+    a = p[:, 0] * ct + p[:, 1] * st
+    b = -p[:, 0] * st + p[:, 1] * ct
+    r2 = a * a + b * b
+    q = np.sqrt((1 - kappa * b) ** 2 + (kappa * a) ** 2)
+    dq = (kappa * a * a - (1 - kappa * b) * b) / q
+    return -a / q, (-r2 * (1 + q) - (2 * b - kappa * r2) * dq) / (1 + q) ** 2
 
 
 def signed_distance(p: np.ndarray, theta, kappa):

@@ -150,3 +150,16 @@ def test_signed_distance_hand_computed():
     np.testing.assert_allclose(grad[2], [-1.0, 0.0], atol=1e-12)
     d0, _ = signed_distance(p, 0.3, 0.0)
     np.testing.assert_allclose(d0, -p[:, 0] * np.sin(0.3) + p[:, 1] * np.cos(0.3))
+
+
+def test_distance_derivatives_match_finite_differences():
+    from modules.vision.walkway import distance_derivatives
+
+    p = np.random.default_rng(0).uniform(-6, 6, (50, 2))
+    for theta, kappa in ((0.0, 0.0), (0.4, 0.12), (-1.2, -0.2)):
+        d_theta, d_kappa = distance_derivatives(p, theta, kappa)
+        h = 1e-6
+        num_t = (signed_distance(p, theta + h, kappa)[0] - signed_distance(p, theta - h, kappa)[0]) / (2 * h)
+        num_k = (signed_distance(p, theta, kappa + h)[0] - signed_distance(p, theta, kappa - h)[0]) / (2 * h)
+        np.testing.assert_allclose(d_theta, num_t, atol=1e-6)
+        np.testing.assert_allclose(d_kappa, num_k, atol=1e-5)
