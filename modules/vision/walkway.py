@@ -313,8 +313,11 @@ class WalkwayRoutine:
     @staticmethod
     def _edge_lines_px(theta, kappa, c_l, c_r, intr, pos, rot, near_m=1.0, far_m=15.0, k=8):
         """Pixel polylines (2, k, 2) [edge L/R, near..far, (u, v)] of the fitted edges: k
-        points of each edge circle from near_m to far_m (along it) ahead of the camera."""
+        points of each edge circle from near_m to far_m (along it, at most a quarter turn)
+        ahead of the camera."""
         out = []
+        if abs(kappa) > 1e-9:   # at most a quarter turn of a tight circle
+            far_m = min(far_m, max(near_m + 1.0, np.pi / 2 / abs(kappa)))
         for cc in (c_l, c_r):
             pts = _edge_points(theta, kappa, cc, pos[:2], np.linspace(near_m, far_m, k))
             out.append(project(np.c_[pts, np.zeros(k)], intr, pos, rot))
