@@ -56,7 +56,7 @@ def test_load_builds_a_preset_with_task_options():
 
 
 def test_load_rejects_unknown_presets_and_options_with_the_allowed_names():
-    with pytest.raises(UserError, match="preset='nope'.*available presets: default, small"):
+    with pytest.raises(UserError, match="preset='nope'.*available presets: curved, default, small"):
         scenes.load("nope")
     with pytest.raises(UserError, match="episode_step=3: unknown; allowed: episode_steps"):
         scenes.load("small", episode_step=3)
