@@ -19,7 +19,8 @@ of that for B independent episodes at once (B = 1 for one run), exactly as
   step ending on it; G = the sum over the ACTIVE modules;
 * ground truth: the ``scenes.layout`` conventions (nearest present litter / obstacle
   within the object field, walkway offset and heading), vectorised over runs with the
-  arithmetic of ``scenes.layout`` so the values are bit-identical.
+  arithmetic of ``scenes.layout`` so the values are bit-identical (a walkway with arcs:
+  its runs' walkway truth and on-walkway test call ``scenes.layout`` itself, per run).
 
 MuJoCo's distance query and the disc test can disagree only when the footprint grazes
 a prop within ~1e-8 m (MuJoCo's convex solver is not exact there); the equivalence test
