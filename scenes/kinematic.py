@@ -229,26 +229,44 @@ class KinematicWalkway:
     def reset(self, env_seeds, active) -> list:
         """Start one episode per run; env_seeds: B (4,) uint32 seeds (``EpisodeSetup``),
         active: B tuples of module names. Returns the B layouts."""
-        self.B = len(env_seeds)
-        self.layouts, self._rngs = [], []
+        layouts, rngs = [], []
         for seed in env_seeds:
             state = np.random.RandomState(np.asarray(seed, np.uint32))
             layout_seed = state.randint(0, 2**32, size=4)   # SidewalkArena.regenerate
-            self.layouts.append(fastlayout.generate_layout(self.spec.layout,
-                                                           np.random.default_rng(layout_seed)))
-            self._rngs.append(np.random.default_rng(state.randint(0, 2**32, size=4)))
+            layouts.append(fastlayout.generate_layout(self.spec.layout,
+                                                      np.random.default_rng(layout_seed)))
+            rngs.append(np.random.default_rng(state.randint(0, 2**32, size=4)))
+        return self.start(layouts, active, rngs)
+
+    def start(self, layouts, active, noise_rngs=None) -> list:
+        """Start B runs on given ``scenes.layout.Layout`` s (one may serve many runs), each
+        at its layout's start pose; ``noise_rngs``: B ``numpy.random.Generator`` s of the
+        heading noise (None: every ``step`` gets its ``noise_deg``). Returns the layouts."""
+        self.B = len(layouts)
+        self.layouts, self._rngs = list(layouts), noise_rngs
         self.active = np.array([[m in a for m in MODULES] for a in active], bool)
         lengths = {len(lay.centerline) for lay in self.layouts}
         if len(lengths) != 1:
             raise ValueError(f"centre lines of {sorted(lengths)} vertices: a batch needs one count")
         self._centerline = np.stack([lay.centerline for lay in self.layouts])
         # runs whose walkway has arcs: their truth and on-walkway test are scenes.layout's
-        self._curved = [b for b, lay in enumerate(self.layouts)
-                        if lay.curvature is not None and np.any(lay.curvature)]
+        # (runs sharing one layout are handled together: one projection for all of them)
+        groups: dict[int, list[int]] = {}
+        for b, lay in enumerate(self.layouts):
+            if lay.curvature is not None and np.any(lay.curvature):
+                groups.setdefault(id(lay), []).append(b)
+        self._curved = [np.array(runs) for runs in groups.values()]
+        self._is_curved = np.zeros(self.B, bool)
+        for runs in self._curved:
+            self._is_curved[runs] = True
         self._segments = _segments(self._centerline)
         seg = self._segments[1]
         # walkway_pose's math.atan2 of the nearest piece (the C library's; numpy's differs)
-        self._seg_yaw = np.array([[math.atan2(s[1], s[0]) for s in run.tolist()] for run in seg])
+        yaw = {}   # one list per distinct layout (a layout may serve many runs)
+        for b, lay in enumerate(self.layouts):
+            if id(lay) not in yaw:
+                yaw[id(lay)] = [math.atan2(s[1], s[0]) for s in seg[b].tolist()]
+        self._seg_yaw = np.array([yaw[id(lay)] for lay in self.layouts])
         self._width = np.array([lay.width_m for lay in self.layouts])
         self.litter_xy, self._litter_valid = _pad([lay.litter_xy for lay in self.layouts])
         self.obstacle_xy, self._obstacle_valid = _pad([lay.obstacle_xy for lay in self.layouts])
@@ -268,6 +286,19 @@ class KinematicWalkway:
         self._truth = None
         self._projection = _project(self._centerline, self.xy, self._segments)
         return self.layouts
+
+    def set_pose(self, xy, heading_rad, litter_present=None) -> None:
+        """Put the B avatars at ground positions xy (B, 2) with internal headings (B,)
+        (``heading``; the truth reads ``body_heading`` of them, as after a step), and set
+        which litter is left, (B, max litter) bool (None: all of it). For sampling
+        transitions from arbitrary poses (``tools.experiments.irl_world``)."""
+        self.xy = np.array(xy, float).reshape(self.B, 2)
+        self.heading = np.array(heading_rad, float).reshape(self.B)
+        self.litter_present = (self._litter_valid.copy() if litter_present is None
+                               else np.asarray(litter_present, bool) & self._litter_valid)
+        self._body_heading = body_heading(self.heading)
+        self._truth = None
+        self._projection = _project(self._centerline, self.xy, self._segments)
 
     def _set_discs(self) -> None:
         """Disc centres (B, G, 2) of all props, object-major, litter first; their touch
@@ -307,12 +338,13 @@ class KinematicWalkway:
             # nearest point a bend vertex (the outer side of a bend): the arc's tangent
             # (scenes.layout.walkway_tangent itself, for these runs only)
             n_pieces = self._centerline.shape[1] - 1
-            for b in np.flatnonzero(((t_raw >= 1.0) & (j < n_pieces - 1))
-                                    | ((t_raw <= 0.0) & (j > 0))):
+            for b in np.flatnonzero((((t_raw >= 1.0) & (j < n_pieces - 1))
+                                     | ((t_raw <= 0.0) & (j > 0))) & ~self._is_curved):
                 offset[b], yaw[b] = layout_lib.walkway_tangent(self._centerline[b], xy[b])
-            for b in self._curved:   # arcs: the exact truth on the circle
-                offset[b], yaw[b] = layout_lib.walkway_tangent(
-                    self._centerline[b], xy[b], self.layouts[b].curvature)
+            for runs in self._curved:   # arcs: the exact truth on the circle
+                lay = self.layouts[runs[0]]
+                offset[runs], yaw[runs] = layout_lib.walkway_tangents(
+                    lay.centerline, xy[runs], lay.curvature)
             truth[:, 2, 0] = offset
             truth[:, 2, 1] = wrap_angle(heading - yaw)
             self._truth = truth
@@ -324,19 +356,27 @@ class KinematicWalkway:
         n_seg = self._centerline.shape[1] - 1
         beyond = ((j == 0) & (t_raw < 0)) | ((j == n_seg - 1) & (t_raw > 1))
         on = (dist <= self._width / 2) & ~beyond
-        for b in self._curved:
-            lay = self.layouts[b]
-            on[b] = layout_lib.on_walkway(lay.centerline, lay.width_m, self.xy[b], lay.curvature)
+        for runs in self._curved:
+            lay = self.layouts[runs[0]]
+            on[runs] = layout_lib.on_walkway(lay.centerline, lay.width_m, self.xy[runs],
+                                             lay.curvature)
         return on
 
     # --- one decision step -----------------------------------------------------------
-    def step(self, actions) -> StepOutcome:
-        """Turn (command + N(0, var) noise), walk, touch, collect, reward (module docstring)."""
+    def step(self, actions, noise_deg=None) -> StepOutcome:
+        """Turn (command + N(0, var) noise), walk, touch, collect, reward (module docstring).
+        ``noise_deg`` (B,): the heading noise of this step, degrees (None: drawn from the
+        runs' noise generators)."""
         actions = np.asarray(actions, int).reshape(self.B)
         if ((actions < 0) | (actions >= len(self._actions_deg))).any():
             raise ValueError(f"actions={actions.tolist()!r}: must be integers in "
                              f"[0, {len(self._actions_deg) - 1}]")
-        noise = np.array([rng.normal(0.0, self._noise_sd_deg) for rng in self._rngs])
+        if noise_deg is not None:
+            noise = np.asarray(noise_deg, float).reshape(self.B)
+        elif self._rngs is None:
+            raise ValueError("step: runs started without noise generators need noise_deg")
+        else:
+            noise = np.array([rng.normal(0.0, self._noise_sd_deg) for rng in self._rngs])
         change_deg = self._actions_deg[actions] + noise
         self.heading, path, self.phase = advance_root(self.xy, self.heading, self.phase,
                                                       change_deg, self.avatar_config)

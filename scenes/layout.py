@@ -560,35 +560,49 @@ def walkway_tangent(centerline: np.ndarray, xy: np.ndarray,
     direction (exactly on the vertex: their bisector). Offset positive = left of that
     direction.
     """
-    pt = np.asarray(xy, dtype=float).reshape(1, 2)
+    offset, yaw = walkway_tangents(centerline, np.asarray(xy, dtype=float).reshape(1, 2),
+                                   curvature)
+    return float(offset[0]), float(yaw[0])
+
+
+def walkway_tangents(centerline: np.ndarray, xy: np.ndarray,
+                     curvature: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`walkway_tangent` of many points xy (k, 2) of one walkway: offsets (k,) and
+    tangent yaws (k,), each bit-identical to the one-point call (one projection for all)."""
+    pts = np.asarray(xy, dtype=float).reshape(-1, 2)
     curved = curvature is not None and np.any(curvature)
     if curved:
-        _, offset, j, t_raw, tangent = _project_curved(centerline, pt, curvature)
+        _, offset, j, t_raw, tangent = _project_curved(centerline, pts, curvature)
         _, t0, t1, _, _ = _arcs(centerline, curvature)
     else:
-        _, offset, j, t_raw = _project(centerline, pt)
-    j, t, m = int(j[0]), float(t_raw[0]), len(centerline) - 1
+        _, offset, j, t_raw = _project(centerline, pts)
+    m = len(centerline) - 1
     seg = np.diff(centerline, axis=0)
-    vertex = j + 1 if (t >= 1.0 and j < m - 1) else j if (t <= 0.0 and j > 0) else None
-    if vertex is None:
+    unit = seg / np.linalg.norm(seg, axis=-1, keepdims=True)
+    offsets, yaws = np.empty(len(pts)), np.empty(len(pts))
+    for i in range(len(pts)):
+        ji, t = int(j[i]), float(t_raw[i])
+        vertex = ji + 1 if (t >= 1.0 and ji < m - 1) else ji if (t <= 0.0 and ji > 0) else None
+        if vertex is None:
+            direction = tangent[i] if curved else seg[ji]
+            offsets[i], yaws[i] = float(offset[i]), math.atan2(direction[1], direction[0])
+            continue
+        d = pts[i] - centerline[vertex]
         if curved:
-            return float(offset[0]), math.atan2(tangent[0][1], tangent[0][0])
-        return float(offset[0]), math.atan2(seg[j][1], seg[j][0])
-    d = pt[0] - centerline[vertex]
-    if curved:
-        incoming, outgoing = t1[vertex - 1], t0[vertex]
-    else:
-        unit = seg / np.linalg.norm(seg, axis=-1, keepdims=True)
-        incoming, outgoing = unit[vertex - 1], unit[vertex]
-    along = incoming + outgoing
-    dist = float(np.hypot(d[0], d[1]))
-    if dist < 1e-12:
-        return 0.0, math.atan2(along[1], along[0])
-    tangent = np.array([-d[1], d[0]]) / dist
-    if tangent @ along < 0:
-        tangent = -tangent
-    side = tangent[0] * d[1] - tangent[1] * d[0]   # > 0: xy left of the tangent
-    return (dist if side > 0 else -dist), math.atan2(tangent[1], tangent[0])
+            incoming, outgoing = t1[vertex - 1], t0[vertex]
+        else:
+            incoming, outgoing = unit[vertex - 1], unit[vertex]
+        along = incoming + outgoing
+        dist = float(np.hypot(d[0], d[1]))
+        if dist < 1e-12:
+            offsets[i], yaws[i] = 0.0, math.atan2(along[1], along[0])
+            continue
+        tan = np.array([-d[1], d[0]]) / dist
+        if tan @ along < 0:
+            tan = -tan
+        side = tan[0] * d[1] - tan[1] * d[0]   # > 0: the point is left of the tangent
+        offsets[i], yaws[i] = (dist if side > 0 else -dist), math.atan2(tan[1], tan[0])
+    return offsets, yaws
 
 
 def walkway_pose(centerline: np.ndarray, xy: np.ndarray, heading_rad: float,

@@ -14,7 +14,7 @@ HEAVY = ("mujoco", "dm_control", "rerun", "cv2", "matplotlib", "playwright")
 PURE = ["credit", "modules.constants", "modules.frames", "modules.errors", "modules.sarsa",
         "modules.arbitration", "modules.activation", "modules.discretize", "modules.agent",
         "modules.perception", "scenes.layout", "scenes.gridworld", "tools.experiments.gridworld",
-        "modules.irl", "modules.irl.kinematics", "modules.irl.model", "modules.irl.dp",
+        "modules.irl", "modules.irl.model", "modules.irl.dp", "tools.experiments.irl_world",
         "modules.irl.likelihood", "modules.irl.fit", "tools.experiments.irl",
         "tools.experiments.trajectories", "tools.experiments.gridworld_jit", "scenes.spec",
         "tools.experiments.io", "tools.experiments.gl",

@@ -46,7 +46,7 @@ class _Help(argparse.Action):
 
 
 def _model_args(parser) -> None:
-    from modules.irl.model import ModelConfig  # noqa: PLC0415
+    from tools.experiments.irl_world import ModelConfig  # noqa: PLC0415
 
     docs = field_docs(ModelConfig)
     for f in dataclasses.fields(ModelConfig):
@@ -58,7 +58,7 @@ def _model_args(parser) -> None:
 
 
 def _model_config(args, base: dict | None = None, **extra):
-    from modules.irl.model import ModelConfig  # noqa: PLC0415
+    from tools.experiments.irl_world import ModelConfig  # noqa: PLC0415
 
     given = dict(base or {})
     given.update({f.name: getattr(args, f"model_{f.name}") for f in dataclasses.fields(ModelConfig)

@@ -1,6 +1,7 @@
 """Modular inverse RL runs (``walter irl``): synthetic walkers, the fit, the recovery study.
 
-Trajectories are read and written by ``tools.experiments.trajectories`` (the schema is
+The world (module models, the walkers' steps) is the fast path's, through
+``tools.experiments.irl_world``. Trajectories are read and written by ``tools.experiments.trajectories`` (the schema is
 documented there). Silent: progress goes to the ``progress`` callbacks.
 """
 from __future__ import annotations
@@ -11,17 +12,16 @@ from pathlib import Path
 
 import numpy as np
 
-from modules.arbitration import sample_actions, softmax_probs
+from avatar.kinematics import AvatarConfig
 from modules.activation import ActivationProtocol, Pool
-from modules.constants import ACTIONS_DEG, MODULES, N_ACTIONS
+from modules.constants import MODULES, N_ACTIONS
 from modules.errors import UserError
-from modules.irl import kinematics as kin
 from modules.irl.dp import solve_q
 from modules.irl.fit import FitConfig, Objective, bootstrap, fit, normalise
 from modules.irl.likelihood import Steps
-from modules.irl.model import ModelConfig, estimate_models
+from tools.experiments import irl_world
+from tools.experiments.irl_world import ModelConfig  # noqa: F401  (the CLI's and tests' name)
 from tools.experiments.trajectories import CONTINUOUS, Trajectories
-
 
 
 # --- synthetic walkers ------------------------------------------------------------------
@@ -99,91 +99,53 @@ class SynthConfig:
 
 
 def load_layout_config(scene: str):
-    """The ``LayoutConfig`` of a scene preset or TOML path (``UserError`` when bad)."""
-    from scenes.spec import load_spec  # noqa: PLC0415  (pure)
-
-    try:
-        return load_spec(scene).layout
-    except UserError:
-        raise
-    except (ValueError, OSError) as exc:
-        raise UserError(f"scene={scene!r}: {exc}") from None
+    """The ``LayoutConfig`` of a scene preset or TOML path (``UserError`` when bad, or when
+    its props cannot be simulated without MuJoCo)."""
+    return irl_world.scene_spec(scene).layout
 
 
 def module_models(scene: str, model_cfg: ModelConfig, progress=None) -> dict:
-    """module -> ``ModuleModel`` of the scene (``modules.irl.model.estimate_models``)."""
-    return estimate_models(load_layout_config(scene), model_cfg, progress=progress)
+    """module -> ``ModuleModel`` of the scene (``tools.experiments.irl_world.estimate_models``)."""
+    return irl_world.estimate_models(irl_world.scene_spec(scene), model_cfg, progress=progress)
 
 
 def synth_episodes(cfg: SynthConfig, models: dict, *, batch: int = 50, progress=None) -> dict:
     """Walk ``cfg.episodes`` synthetic episodes; returns the trajectory columns (numpy).
 
-    Episodes run in lock-step batches of ``batch`` (pure numpy, ``modules.irl.kinematics``);
-    each draws everything from its own ``SeedSequence([seed, e])``, so the result does not
-    depend on ``batch``. ``progress(n)`` gets the number of episodes finished.
+    Episodes run in lock-step batches of ``batch`` in the MuJoCo-free walkway world
+    (``tools.experiments.irl_world.walk``); each draws everything from its own
+    ``SeedSequence([seed, e])`` (layout, active modules, then its action uniforms and
+    heading noise), so the result does not depend on ``batch``. ``progress(n)`` gets the
+    number of episodes finished.
     """
-    from scenes.layout import generate_layout  # noqa: PLC0415  (pure)
+    from scenes import fastlayout  # noqa: PLC0415
 
-    layout_cfg = load_layout_config(cfg.scene)
+    spec = irl_world.scene_spec(cfg.scene)
+    world = irl_world.make_world(spec, cfg.object_field_deg)
     protocol = ActivationProtocol(pools=(Pool(modules=MODULES, counts=cfg.active_counts),),
                                   episode_steps=cfg.episode_steps)
     w, g = cfg.weight_values, cfg.discount_values
     q = {m: w[m] * solve_q(models[m], g[m]).q for m in MODULES}
+    sigma = math.sqrt(AvatarConfig().heading_noise_var_deg2)
     cols: dict[str, list] = {}
     for first in range(0, cfg.episodes, batch):
         ids = range(first, min(first + batch, cfg.episodes))
         rngs = [[np.random.default_rng(s) for s in np.random.SeedSequence([cfg.seed, e]).spawn(3)]
                 for e in ids]
-        layouts = [generate_layout(layout_cfg, r[0]) for r in rngs]
+        layouts = [fastlayout.generate_layout(spec.layout, r[0]) for r in rngs]
         drawn = [protocol.draw(r[1]) for r in rngs]
         active = np.array([[m in on for m in MODULES] for on in drawn])
-        draws = [(r[2].random(cfg.episode_steps),
-                  r[2].normal(0.0, math.sqrt(kin.Motion().heading_noise_var_deg2), cfg.episode_steps))
+        draws = [(r[2].random(cfg.episode_steps), r[2].normal(0.0, sigma, cfg.episode_steps))
                  for r in rngs]
-        part = _walk(cfg, layouts, active, np.array([d[0] for d in draws]),
-                     np.array([d[1] for d in draws]), q, {m: w[m] for m in MODULES})
+        part = irl_world.walk(world, layouts, active, np.array([d[0] for d in draws]),
+                              np.array([d[1] for d in draws]), q, cfg.tau,
+                              {m: w[m] for m in MODULES}, CONTINUOUS)
         part["episode"] = np.repeat(np.asarray(ids), cfg.episode_steps)
         for k, v in part.items():
             cols.setdefault(k, []).append(v)
         if progress is not None:
             progress(len(ids))
     return {k: np.concatenate(v) for k, v in cols.items()}
-
-
-def _walk(cfg: SynthConfig, layouts, active, uniforms, noise, q, weights) -> dict:
-    """Columns of B lock-step episodes (rows episode-major); active (B, M) bool."""
-    worlds = kin.Worlds.from_layouts(layouts)
-    b, t_max = len(layouts), cfg.episode_steps
-    xy = np.stack([lay.start_xy for lay in layouts])[:, None, :].astype(float)
-    heading = np.array([[lay.start_heading] for lay in layouts], float)
-    present = worlds.litter_valid[:, None, :].copy()
-    field = math.radians(cfg.object_field_deg)
-    actions_deg = np.asarray(ACTIONS_DEG)
-    rec: dict[str, np.ndarray] = {}
-
-    def put(name, t, value, dtype=float):
-        rec.setdefault(name, np.empty((b, t_max), dtype))[:, t] = value
-
-    for t in range(t_max):
-        truth = kin.ground_truth(worlds, xy, heading, present, field)
-        st = kin.states(truth)
-        q_sum = sum(np.where(active[:, i, None], q[m][st[m][:, 0]], 0.0) for i, m in enumerate(MODULES))
-        action = sample_actions(softmax_probs(q_sum, cfg.tau), uniforms[:, t])
-        for i, m in enumerate(MODULES):
-            put(f"active_{m}", t, active[:, i], bool)
-            put(f"state_{m}", t, st[m][:, 0], np.int64)
-            for col, val in zip(CONTINUOUS[m], truth[m]):
-                put(col, t, val[:, 0])
-        put("step", t, t, np.int64)
-        put("action", t, action, np.int64)
-        put("x_m", t, xy[:, 0, 0])
-        put("y_m", t, xy[:, 0, 1])
-        put("heading_rad", t, heading[:, 0])
-        out = kin.step(worlds, xy, heading, present, actions_deg[action][:, None], noise[:, t, None])
-        for m in MODULES:
-            put(f"reward_{m}", t, weights[m] * out.rewards[m][:, 0])
-        xy, heading, present = out.xy, out.heading, out.litter_present
-    return {k: v.reshape(-1) for k, v in rec.items()}
 
 
 # --- the fit ----------------------------------------------------------------------------
