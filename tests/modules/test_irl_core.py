@@ -8,7 +8,7 @@ import pytest
 from modules.irl.dp import solve_q, value_iteration
 from modules.irl.fit import FitConfig, Objective, bootstrap, fit, normalise
 from modules.irl.likelihood import Steps, action_log_probs, log_likelihood
-from modules.irl.model import ModuleModel
+from modules.irl.model import ModuleModel, TransitionCounts
 
 
 def chain_model():
@@ -66,6 +66,25 @@ def test_unvisited_rows_self_loop_with_zero_reward():
     np.testing.assert_allclose(model.reward, [[0.5, 1.0], [1.0, 0.0], [0.0, 0.0]])
     np.testing.assert_allclose(model.transitions.sum(-1), 1.0)
     assert model.counts.tolist() == [[4, 4], [1, 3], [0, 0]]
+
+
+def test_transition_counts_by_hand():
+    counts = TransitionCounts(modules=("a", "b"), n_states=3, n_actions=2)
+    # module a: from state 0 action 1, two samples to state 2 (rewards 1, 0), one to 1 (reward 1)
+    counts.add("a", [0, 0, 0], [1, 1, 1], [2, 2, 1], [1.0, 0.0, 1.0])
+    counts.add("a", np.array([[1]]), np.array([[0]]), np.array([[1]]), np.array([[0.5]]))
+    counts.add("b", [2], [0], [0], [3.0])
+    models = counts.models()
+    a, b = models["a"], models["b"]
+    np.testing.assert_allclose(a.transitions[0, 1], [0.0, 1 / 3, 2 / 3])
+    assert a.reward[0, 1] == pytest.approx(2 / 3) and a.reward[1, 0] == 0.5
+    assert a.counts.tolist() == [[0, 3], [1, 0], [0, 0]]
+    assert a.transitions[2, 1, 2] == 1.0 and a.reward[2, 1] == 0.0   # never sampled: self-loop
+    assert b.transitions[2, 0, 0] == 1.0 and b.reward[2, 0] == 3.0 and b.counts.sum() == 1
+    with pytest.raises(ValueError, match="must be in 0..2"):
+        counts.add("a", [3], [0], [0], [0.0])
+    with pytest.raises(ValueError, match="must be equal"):
+        counts.add("a", [0, 1], [0], [0], [0.0])
 
 
 def test_eq9_log_probability_by_hand():

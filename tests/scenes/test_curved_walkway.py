@@ -153,3 +153,17 @@ def test_spec_pieces_and_their_refusals(tmp_path):
         with pytest.raises(UserError, match=needle) as err:
             load_spec(path, check_templates=False)
         assert "\n" not in str(err.value) and str(path) in str(err.value)
+
+
+@pytest.mark.parametrize("preset", ["curved", "turns"])
+def test_walkway_tangents_equal_the_one_point_calls(preset):
+    """The batched walkway truth (one projection for many points of one walkway, the irl
+    sampler's and KinematicWalkway's path) is walkway_tangent's, bit for bit, near arcs,
+    chords and bend vertices."""
+    layout = lay.generate_layout(load_spec(preset).layout, np.random.default_rng(0))
+    rng = np.random.default_rng(1)
+    vertices = layout.centerline[rng.integers(0, len(layout.centerline), 300)]
+    xy = vertices + rng.uniform(-5, 5, (300, 2))
+    offsets, yaws = lay.walkway_tangents(layout.centerline, xy, layout.curvature)
+    for i in range(len(xy)):
+        assert (offsets[i], yaws[i]) == lay.walkway_tangent(layout.centerline, xy[i], layout.curvature)

@@ -129,3 +129,35 @@ def test_walkway_truth_at_bends_is_scenes_layouts():
             for b, lay in enumerate(layouts):
                 assert tuple(truth[b, 2]) == layout_lib.walkway_pose(lay.centerline, xy[b], heading[b])
     assert at_vertex > 10   # the bend case is exercised
+
+
+def test_set_pose_and_given_noise_replay_a_run_and_shared_layouts_agree():
+    """``start`` on given layouts, ``set_pose`` and ``step(..., noise_deg)`` (the irl
+    sampler's calls) replay a run bit for bit, also when runs share one layout (curved:
+    the arcs' truth is computed once per layout for all its runs)."""
+    spec = load_spec("curved")
+    layouts = [layout_lib.generate_layout(spec.layout, np.random.default_rng(s)) for s in (1, 2)]
+    run, replay = _world(spec=spec), _world(spec=spec)
+    run.start(layouts, [MODULES] * 2)
+    replay.start([layouts[0], layouts[1], layouts[0]], [MODULES] * 3)
+    rng = np.random.default_rng(3)
+    picked = 0
+    for _ in range(150):
+        truth, xy, heading, present = run.truth(), run.xy.copy(), run.heading.copy(), run.litter_present.copy()
+        replay.set_pose(xy[[0, 1, 0]], heading[[0, 1, 0]], present[[0, 1, 0]])
+        np.testing.assert_array_equal(replay.truth(), truth[[0, 1, 0]])
+        for b in range(2):   # the walkway truth is scenes.layout's own
+            want = layouts[b].walkway_pose(xy[b], run.pose()[1][b])
+            assert tuple(truth[b, 2]) == want
+        # seek the nearest litter (so pick-ups are replayed too), with noise
+        actions = np.argmin(np.abs(np.radians(run.task_config.actions_deg)[None]
+                                   - truth[:, 0, 1, None]), axis=1)
+        noise = rng.normal(0.0, 3.0, 2)
+        out = run.step(actions, noise)
+        again = replay.step(actions[[0, 1, 0]], noise[[0, 1, 0]])
+        np.testing.assert_array_equal(again.rewards, out.rewards[[0, 1, 0]])
+        np.testing.assert_array_equal(again.path, out.path[[0, 1, 0]])
+        picked += int(out.litter_hit.sum())
+    assert picked >= 1   # a pick-up was replayed
+    with pytest.raises(ValueError, match="noise_deg"):
+        run.step([0, 0])
