@@ -92,3 +92,12 @@ def test_only_the_cli_and_benchmarks_print():
             if isinstance(node, ast.Call) and getattr(node.func, "id", None) == "print":
                 bad.append(f"{rel}:{node.lineno}")
     assert bad == [], f"print() outside tools/cli and tools/bench: {bad}"
+
+
+def test_modules_irl_imports_no_world():
+    """modules/irl is a pure core (DESIGN.md: modules/ imports numpy, filterpy, cv2): it
+    turns sampled transitions into models; the world that samples them lives in tools/
+    (tools.experiments.irl_world)."""
+    bad = {str(p.relative_to(ROOT)): sorted(_imports(p) & {"scenes", "avatar", "tools"})
+           for p in sorted((ROOT / "modules" / "irl").rglob("*.py"))}
+    assert {k: v for k, v in bad.items() if v} == {}

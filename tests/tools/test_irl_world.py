@@ -1,86 +1,106 @@
-"""The pure batched kinematics and ground truth of modules.irl equal scenes.layout's, and the
+"""walter irl's world is the fast path's (tools.experiments.irl_world on scenes.kinematic):
+sampled poses get scenes.layout's truth — on arcs the arc's, not the chord's —, and the
 estimated module models behave as the walkway's geometry says."""
 import math
 
 import numpy as np
 import pytest
 
-from modules.constants import ACTIONS_DEG, N_ACTIONS
+from avatar.kinematics import body_heading
+from modules.constants import MODULES, N_ACTIONS
 from modules.discretize import object_state, walkway_state
-from modules.irl import kinematics as kin
-from modules.irl.model import ModelConfig, estimate_models
+from modules.errors import UserError
+from scenes import fastlayout
 from scenes import layout as lay
+from tools.experiments import irl_world
+from tools.experiments.irl_world import ModelConfig, estimate_models
 
 
-@pytest.fixture(scope="module")
-def worlds_and_layouts():
-    rng = np.random.default_rng(0)
-    layouts = [lay.generate_layout(lay.LayoutConfig(max_turn_deg=15.0), rng) for _ in range(3)]
-    return kin.Worlds.from_layouts(layouts), layouts
+def _posed_world(preset: str, k: int = 60, seed: int = 0):
+    """A world on 2 layouts of ``preset`` with k sampled poses each (all litter present)."""
+    spec = irl_world.scene_spec(preset)
+    rng = np.random.default_rng(seed)
+    layouts = [fastlayout.generate_layout(spec.layout, rng) for _ in range(2)]
+    xy, heading = irl_world.sample_poses(layouts, ModelConfig(poses_per_layout=k), rng,
+                                         spec.layout.length_m)
+    world = irl_world.make_world(spec)
+    world.start([la for la in layouts for _ in range(k)], [MODULES] * (2 * k))
+    world.set_pose(xy.reshape(-1, 2), heading.reshape(-1))
+    return world, layouts, xy.reshape(-1, 2), heading.reshape(-1)
 
 
-def test_batched_ground_truth_is_bit_equal_to_the_layout_functions(worlds_and_layouts):
-    worlds, layouts = worlds_and_layouts
-    rng = np.random.default_rng(1)
-    k = 40
-    xy = np.stack([np.c_[rng.uniform(-5, 155, k), rng.uniform(-6, 6, k)] for _ in layouts])
-    heading = rng.uniform(-4, 4, (len(layouts), k))
-    present = (rng.random((len(layouts), k, worlds.litter_xy.shape[1])) < 0.6) & worlds.litter_valid[:, None]
-    for field in (math.pi, math.pi / 2):
-        truth = kin.ground_truth(worlds, xy, heading, present, field)
-        on = kin.on_walkway(worlds, xy)
-        for b, layout in enumerate(layouts):
-            n = len(layout.litter_xy)
-            for i in range(k):
-                d, a, _ = lay.nearest_object(xy[b, i], heading[b, i], layout.litter_xy,
-                                             present[b, i, :n], field)
-                assert (truth["litter"][0][b, i], truth["litter"][1][b, i]) == (d, a)
-                d, a, _ = lay.nearest_object(xy[b, i], heading[b, i], layout.obstacle_xy, None, field)
-                assert (truth["obstacle"][0][b, i], truth["obstacle"][1][b, i]) == (d, a)
-                assert (truth["walkway"][0][b, i], truth["walkway"][1][b, i]) == layout.walkway_pose(
-                    xy[b, i], heading[b, i])
-                assert on[b, i] == layout.on_walkway(xy[b, i])
-    st = kin.states(truth)
-    np.testing.assert_array_equal(st["walkway"], walkway_state(*truth["walkway"]))
-    np.testing.assert_array_equal(st["litter"], object_state(*truth["litter"]))
+@pytest.mark.parametrize("preset", ["default", "turns", "curved"])
+def test_sampled_poses_get_the_layouts_own_truth(preset):
+    world, layouts, xy, heading = _posed_world(preset)
+    truth, states = world.truth(), irl_world.states_of(world.truth())
+    reported = body_heading(heading)   # the heading MuJoCo reports
+    on = world.on_walkway()
+    for i in range(len(xy)):
+        layout = layouts[i // 60]
+        d, a, _ = lay.nearest_object(xy[i], reported[i], layout.litter_xy)
+        assert tuple(truth[i, 0]) == (d, a)
+        d, a, _ = lay.nearest_object(xy[i], reported[i], layout.obstacle_xy)
+        assert tuple(truth[i, 1]) == (d, a)
+        assert tuple(truth[i, 2]) == layout.walkway_pose(xy[i], reported[i])
+        assert on[i] == layout.on_walkway(xy[i])
+    np.testing.assert_array_equal(states[:, 0], object_state(truth[:, 0, 0], truth[:, 0, 1]))
+    np.testing.assert_array_equal(states[:, 2], walkway_state(truth[:, 2, 0], truth[:, 2, 1]))
+    assert on.any() and not on.all()
 
 
-def test_move_turns_then_walks_0_39_m():
-    heading, path = kin.move(np.zeros((1, 1, 2)), np.zeros((1, 1)), np.full((1, 1), 15.0),
-                             np.full((1, 1), 0.5))
-    assert heading[0, 0] == pytest.approx(math.radians(15.5))
-    np.testing.assert_allclose(path[0, 0, -1], 0.39 * np.array([math.cos(math.radians(15.5)),
-                                                                 math.sin(math.radians(15.5))]))
-    assert path.shape == (1, 1, 11, 2)
-    np.testing.assert_allclose(np.diff(path[0, 0], axis=0), np.broadcast_to(path[0, 0, 1] - path[0, 0, 0], (10, 2)),
-                               atol=1e-12)
+def test_a_pose_on_an_arc_gets_the_arcs_heading_not_the_chords():
+    """Poses along the curved preset's U-turn, 1 m left of the centre line, facing along the
+    arc's tangent there: walkway truth (offset 1 m, heading 0) — the chord through the
+    arc's vertices would be off by up to half a chord's turn (3 deg)."""
+    spec = irl_world.scene_spec("curved")
+    layout = fastlayout.generate_layout(spec.layout, np.random.default_rng(0))
+    along = np.linspace(21.5, 39.5, 37)          # inside the U-turn (21 .. 39.85 m)
+    xy, tangent = lay.point_at(layout.centerline, along, 1.0, layout.curvature)
+    world = irl_world.make_world(spec)
+    world.start([layout] * len(along), [MODULES] * len(along))
+    world.set_pose(xy, tangent)
+    truth = world.truth()
+    np.testing.assert_allclose(truth[:, 2, 0], 1.0, atol=1e-9)
+    np.testing.assert_allclose(truth[:, 2, 1], 0.0, atol=1e-9)
+    chord = np.array([lay.walkway_pose(layout.centerline, p, h)[1] for p, h in zip(xy, tangent)])
+    assert np.degrees(np.abs(chord)).max() > 2.0   # what the chord alone would say
 
 
-def test_hits_equal_the_brute_force_over_path_points():
-    rng = np.random.default_rng(2)
-    xy, heading = rng.uniform(-1, 1, (2, 30, 2)), rng.uniform(-3, 3, (2, 30))
-    _, path = kin.move(xy, heading, rng.choice(ACTIONS_DEG, (2, 30)), rng.normal(0, 1, (2, 30)))
-    objects = rng.uniform(-1.5, 1.5, (2, 25, 2))
-    brute = (np.linalg.norm(path[:, :, :, None, :] - objects[:, None, None], axis=-1) < 0.45).any(2)
-    np.testing.assert_array_equal(kin.hits(path, objects, 0.45), brute)
-    assert brute.any() and not brute.all()
+def test_sampled_poses_follow_the_arcs():
+    """sample_poses places poses by the arcs: offset and relative heading are what was drawn."""
+    spec = irl_world.scene_spec("curved")
+    layout = fastlayout.generate_layout(spec.layout, np.random.default_rng(0))
+    cfg = ModelConfig(poses_per_layout=200, offset_range_m=3.0)
+    xy, heading = irl_world.sample_poses([layout], cfg, np.random.default_rng(5), spec.layout.length_m)
+    rng = np.random.default_rng(5)   # the same draws, replayed
+    along, offset = rng.uniform(0, spec.layout.length_m, 200), rng.uniform(-3.0, 3.0, 200)
+    relative = rng.uniform(-math.pi, math.pi, 200)
+    inside = (along > 7) & (along < 140)   # away from the walkway's two ends
+    for i in np.flatnonzero(inside & (np.abs(offset) < 2.5)):   # inside the tightest radius
+        o, h = layout.walkway_pose(xy[0, i], heading[0, i])
+        assert o == pytest.approx(offset[i], abs=1e-9)
+        assert h == pytest.approx(float(np.angle(np.exp(1j * relative[i]))), abs=1e-9)
 
 
-def test_motion_defaults_are_the_avatars():
-    walker = pytest.importorskip("avatar.walker")
-    cfg, pure = walker.AvatarConfig(), kin.Motion()
-    for name in ("speed_m_s", "step_s", "heading_noise_var_deg2", "path_substeps", "body_radius_m"):
-        assert getattr(pure, name) == getattr(cfg, name), name
+def test_props_the_world_cannot_simulate_are_one_line_errors(tmp_path):
+    box = tmp_path / "box.xml"
+    box.write_text('<mujoco><worldbody><geom name="shape" type="box" size="0.1 0.1 0.1"/></worldbody></mujoco>')
+    scene = tmp_path / "boxes.toml"
+    scene.write_text(f'[templates]\nlitter = "{box}"\n')
+    with pytest.raises(UserError, match="cannot be simulated without MuJoCo"):
+        irl_world.scene_spec(str(scene))
 
 
 @pytest.fixture(scope="module")
 def small_models():
-    return estimate_models(lay.LayoutConfig(), ModelConfig(layouts=6, poses_per_layout=1500, seed=3))
+    return estimate_models(irl_world.scene_spec("default"),
+                           ModelConfig(layouts=6, poses_per_layout=1500, seed=3))
 
 
 def test_models_are_seeded_and_normalised(small_models):
-    again = estimate_models(lay.LayoutConfig(), ModelConfig(layouts=6, poses_per_layout=1500, seed=3))
-    other = estimate_models(lay.LayoutConfig(), ModelConfig(layouts=6, poses_per_layout=1500, seed=4))
+    spec = irl_world.scene_spec("default")
+    again = estimate_models(spec, ModelConfig(layouts=6, poses_per_layout=1500, seed=3))
+    other = estimate_models(spec, ModelConfig(layouts=6, poses_per_layout=1500, seed=4))
     for m, model in small_models.items():
         np.testing.assert_array_equal(model.transitions, again[m].transitions)
         np.testing.assert_allclose(model.transitions.sum(-1), 1.0)
@@ -106,3 +126,22 @@ def test_models_follow_the_geometry(small_models):
     # an object 1.9-2.4 m straight ahead (bin 7) gets nearer (a smaller bin) when walking on
     assert litter.counts[7 * 21 + centre, 2] >= 5
     assert litter.transitions[7 * 21 + centre, 2, : 7 * 21].sum() > 0.5
+
+
+def test_curved_models_use_the_cups_reach():
+    """The curved preset's litter is a cup of radius 0.12 m (its template's disc), so the
+    footprint reaches 0.25 + 0.12 = 0.37 m, not the default props' 0.45 m. Straight ahead,
+    a 0.39 m step ends max(0, d - 0.39) from an object d away: distance bin 2 (0.36-0.58 m)
+    is always picked up, bin 3 (0.58-0.84 m) only below ~0.76 m (with 0.45 m: always)."""
+    models = estimate_models(irl_world.scene_spec("curved"), ModelConfig(
+        layouts=2, poses_per_layout=4000, offset_range_m=2.0, seed=1))
+    litter = models["litter"]
+
+    def ahead(distance_bin):   # (samples, mean unit reward) straight ahead, any action
+        s = distance_bin * 21 + 10
+        n = litter.counts[s].sum()
+        return n, (litter.reward[s] * litter.counts[s]).sum() / max(n, 1)
+
+    (n2, r2), (n3, r3) = ahead(2), ahead(3)
+    assert n2 >= 5 and r2 == 1.0
+    assert n3 >= 10 and 0.3 < r3 < 0.9
