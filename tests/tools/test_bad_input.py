@@ -66,6 +66,9 @@ SPECS = {   # name -> (file text or bytes, needle in the error)
     "pieces_length": ("[walkway]\nlength_m = 50.0\n[[walkway.piece]]\nkind = \"straight\"\n"
                       "length_m = 20.0\n", "pieces' total"),
 }
+IRL_SPECS = {   # specs walter irl refuses: its world (scenes.kinematic) needs disc-shaped props
+    "box_props": ("[templates]\nlitter = \"box.xml\"\n", "cannot be simulated without MuJoCo"),
+}
 LOOKS = {   # specs whose colours the visual routines cannot separate (issue 17)
     "green_litter": ("[templates]\nlitter = \"green.xml\"\n", "cannot be told from the grass"),
     "grey_obstacle": ("[templates]\nobstacle = \"grey.xml\"\n", "too grey"),
@@ -87,6 +90,7 @@ TEMPLATES = {
                     "</asset><worldbody><geom name='shape' type='cylinder' size='0.2 0.25' "
                     "material='m'/></worldbody></mujoco>",
     "broken.xml": "<mujoco><worldbody>",
+    "box.xml": "<mujoco><worldbody><geom name='shape' type='box' size='0.2 0.2 0.2'/></worldbody></mujoco>",
     "noshape.xml": "<mujoco><worldbody><geom name='other' size='0.1'/></worldbody></mujoco>",
     "thin.xml": "<mujoco><worldbody><geom name='segment' type='box' size='1 1 1e-12'/>"
                 "</worldbody></mujoco>",
@@ -526,6 +530,14 @@ CASES: list[tuple[str, list[str], str]] = [
     ("irl synth out not parquet", ["irl", "synth", "--out", "{out}"], ".parquet"),
     ("irl study out not empty", ["irl", "study", "--out", "{full}"], "not empty"),
     ("irl study out locked", ["irl", "study", "--out", "{locked}", "--force"], "in use"),
+    ("irl fit scene unknown", ["irl", "{T:walk}", "--scene", "moon", "--out", "{out}"], "moon"),
+] + [
+    (f"irl {form} spec {name}", [*argv, S % name, "--out", out], needle)
+    for name, (_, needle) in IRL_SPECS.items()
+    for form, argv, out in (("fit", ["irl", "{T:walk}", "--scene"], "{out}"),
+                            ("synth", ["irl", "synth", "--scene"], "{out}.parquet"),
+                            ("study", ["irl", "study", "--scene"], "{out}"))
+] + [
     # --- bench ----------------------------------------------------------------------------------
     ("bench no name", ["bench"], "BENCH"),
     ("bench unknown", ["bench", "warp"], "warp"),
@@ -573,10 +585,14 @@ def fixtures(tmp_path_factory):
     for name, text in TEMPLATES.items():
         (specs / name).write_text(text)
     paths = {}
-    for name, (text, _) in {**SPECS, **LOOKS}.items():
+    for name, (text, _) in {**SPECS, **LOOKS, **IRL_SPECS}.items():
         p = specs / f"{name}.toml"
         p.write_bytes(text if isinstance(text, bytes) else text.encode())
         paths[f"S:{name}"] = p
+    from tools.experiments.trajectories import write_trajectories
+    paths["T:walk"] = root / "walk.parquet"   # a valid trajectory file: 2 steps
+    write_trajectories(paths["T:walk"], {"episode": np.array([0, 0]), "action": np.array([1, 2]),
+                                         "state_litter": np.array([5, 7])}, {})
     from tools.experiments.train import TrainConfig, train
     good = root / "runs" / "good"
     train(TrainConfig(scene="small", perception="privileged", episodes=2, episode_steps=8,

@@ -165,6 +165,7 @@ def run_fit(args) -> int:
     field = args.object_field_deg if args.object_field_deg is not None else meta.get(
         "model", {}).get("object_field_deg", 180.0)
     model_cfg = _model_config(args, meta.get("model"), object_field_deg=field)
+    irl.load_layout_config(scene)
     with wio.open_run_dir(args.out, force=args.force, outputs=FIT_OUTPUTS) as run_dir:
         out = run_dir.path
         models = _models(scene, model_cfg)
