@@ -20,7 +20,8 @@ of that for B independent episodes at once (B = 1 for one run), exactly as
 * ground truth: the ``scenes.layout`` conventions (nearest present litter / obstacle
   within the object field, walkway offset and heading), vectorised over runs with the
   arithmetic of ``scenes.layout`` so the values are bit-identical (a walkway with arcs:
-  its runs' walkway truth and on-walkway test call ``scenes.layout`` itself, per run).
+  its runs' walkway truth and on-walkway test call ``scenes.layout`` itself, once per
+  layout for all the runs on it — ``walkway_tangents``, ``on_walkway``).
 
 MuJoCo's distance query and the disc test can disagree only when the footprint grazes
 a prop within ~1e-8 m (MuJoCo's convex solver is not exact there); the equivalence test
@@ -210,8 +211,10 @@ class KinematicWalkway:
 
     ``spec``: a ``scenes.spec.SceneSpec``; ``task_config``: a ``scenes.task.TaskConfig``
     (rewards, actions, object field); ``avatar_config``: an ``avatar.kinematics.AvatarConfig``.
-    ``reset(env_seeds, active)`` starts B episodes; ``step(actions)`` plays one decision
-    step of each; ``truth()`` and ``pose()`` read the state in between.
+    ``reset(env_seeds, active)`` starts B episodes (``start(layouts, active)`` on given
+    layouts; ``set_pose`` puts the avatars anywhere, as the irl sampler does);
+    ``step(actions)`` plays one decision step of each; ``truth()`` and ``pose()`` read the
+    state in between.
     """
 
     def __init__(self, spec, task_config, avatar_config) -> None:

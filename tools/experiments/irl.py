@@ -20,7 +20,7 @@ from modules.irl.dp import solve_q
 from modules.irl.fit import FitConfig, Objective, bootstrap, fit, normalise
 from modules.irl.likelihood import Steps
 from tools.experiments import irl_world
-from tools.experiments.irl_world import ModelConfig  # noqa: F401  (the CLI's and tests' name)
+from tools.experiments.irl_world import ModelConfig
 from tools.experiments.trajectories import CONTINUOUS, Trajectories
 
 
