@@ -78,15 +78,10 @@ def _kill_marked(token: str) -> None:
     assert _wait_gone(token, 20) == []
 
 
-def _default_sigint() -> None:
-    # a shell's background job (nohup ... &) inherits SIGINT ignored; Ctrl-C must reach us
-    signal.signal(signal.SIGINT, signal.SIG_DFL)
-
-
 def _walter(args, token) -> subprocess.Popen:
     return subprocess.Popen([sys.executable, "-m", "tools", "sweep", *map(str, args)], cwd=ROOT,
                             env=_env(token), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True, start_new_session=True, preexec_fn=_default_sigint)
+                            text=True, start_new_session=True)
 
 
 # -- sweep.json -----------------------------------------------------------------------------
