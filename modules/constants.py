@@ -21,6 +21,11 @@ walkway per step on it. Read-only by convention: copy before changing."""
 TRUTH_KEYS: dict[str, str] = {"litter": "nearest_litter", "obstacle": "nearest_obstacle",
                               "walkway": "walkway"}
 """Module name -> key of ``WalkwayTask.ground_truth`` (evaluation only)."""
+OBJECT_TRUTH_KEYS: dict[str, str] = {"litter": "litter_objects", "obstacle": "obstacle_objects"}
+"""Object module -> key of the per-class truth array in ``EpisodeRunner.truth()``: (k, 2)
+float (distance_m, angle_rad) of every present object of that class, egocentric
+(``scenes.layout.egocentric_objects``; evaluation only: the source of privileged foveal
+measurements, which measure only the objects inside the foveal window)."""
 
 
 def check_modules(modules, field: str = "modules") -> tuple[str, ...]:

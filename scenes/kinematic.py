@@ -287,6 +287,7 @@ class KinematicWalkway:
         self.amplitude = np.zeros(self.B)
         self._body_heading = body_heading(self.heading)
         self._truth = None
+        self._objects_polar = None
         self._projection = _project(self._centerline, self.xy, self._segments)
         return self.layouts
 
@@ -353,6 +354,23 @@ class KinematicWalkway:
             self._truth = truth
         return self._truth.copy()
 
+    def objects(self) -> list[tuple[np.ndarray, np.ndarray]]:
+        """Per run (litter (k, 2), obstacle (k, 2)) float64 (distance_m, angle_rad) of every
+        present object, egocentric, in layout order (``scenes.layout.egocentric_objects``,
+        as ``worlds.MujocoWorld.objects``): the source of privileged foveal measurements
+        (evaluation only); cached until the next step."""
+        if self._objects_polar is None:
+            xy, heading = self.xy, self._body_heading
+            n_litter, n_obstacle = self._litter_valid.sum(axis=1), self._obstacle_valid.sum(axis=1)
+            self._objects_polar = [
+                (layout_lib.egocentric_objects(xy[b], float(heading[b]),
+                                               self.litter_xy[b, :n_litter[b]],
+                                               self.litter_present[b, :n_litter[b]]),
+                 layout_lib.egocentric_objects(xy[b], float(heading[b]),
+                                               self.obstacle_xy[b, :n_obstacle[b]]))
+                for b in range(self.B)]
+        return self._objects_polar
+
     def on_walkway(self) -> np.ndarray:
         """(B,) bool: ``scenes.layout.on_walkway`` of the avatars' positions."""
         dist, _, j, t_raw = self._projection
@@ -387,6 +405,7 @@ class KinematicWalkway:
         self.xy = path[:, -1].copy()
         self._body_heading = body_heading(self.heading)
         self._truth = None
+        self._objects_polar = None
         self._projection = _project(self._centerline, self.xy, self._segments)
         litter_hit, obstacle_hit = self._touched(path)
         litter_hit &= self.litter_present

@@ -455,6 +455,15 @@ def egocentric(avatar_xy: np.ndarray, heading_rad: float,
     return distance, angle
 
 
+def egocentric_objects(avatar_xy: np.ndarray, heading_rad: float, objects_xy: np.ndarray,
+                       present: np.ndarray | None = None) -> np.ndarray:
+    """(k', 2) float64 (distance_m, angle_rad) of the present objects of (k, 2), in layout
+    order (``present`` (k,) bool masks removed ones out; None = all); see ``egocentric``."""
+    distance, angle = egocentric(avatar_xy, heading_rad, objects_xy)
+    polar = np.column_stack([distance, angle])
+    return polar if present is None else polar[np.asarray(present, dtype=bool)]
+
+
 def nearest_object(avatar_xy: np.ndarray, heading_rad: float, objects_xy: np.ndarray,
                    present: np.ndarray | None = None,
                    max_abs_angle_rad: float = math.pi) -> tuple[float, float, int]:

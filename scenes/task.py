@@ -63,9 +63,9 @@ class TaskConfig:
     """Reward for each step that intersects no obstacle (0 while intersecting)."""
     walkway_reward: float = DEFAULT_REWARDS["walkway"]
     """Reward for each step that ends on the walkway."""
-    object_field_deg: float = 180.0
+    object_field_deg: float = 50.0
     """The nearest-litter / nearest-obstacle ground truth ignores objects more than this
-    many degrees off the heading (180 = all, 90 = only the half-plane ahead)."""
+    many degrees off the heading (50 = the paper's state, 180 = all)."""
     ego_image: bool = False
     """Add the egocentric RGB image (observation "ego_image") — costs one render a step."""
     image_width: int = 128

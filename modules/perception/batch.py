@@ -29,9 +29,12 @@ import numpy as np
 from modules.constants import MODULES
 from modules.discretize import angle_edges, distance_edges, heading_edges, offset_edges
 from modules.frames import ground_to_world, wrap_angle
-from modules.perception.core import OBJECT_CENTRE_Z_M, PerceptionConfig, PerceptionStep
+from modules.perception.core import (OBJECT_CENTRE_Z_M, PerceptionConfig, PerceptionStep,
+                                     nearest_in_field, peripheral_target)
+from modules.perception.fovea import field_coverage, foveal_nearest
 from modules.perception.gaze import _TIE_TOL
-from modules.perception.tracking import wrap
+from modules.perception.tracking import (closer_region, grown_unknown, identity_p_other,
+                                         observed_unknown, region_area, wrap)
 from modules.perception.measurement import Measurement
 
 _W = MODULES.index("walkway")
@@ -122,23 +125,29 @@ class PerceptionBatch:
         self.tc = config.tracker_config()
         self._n = config.n_samples if config.gaze == "uncertainty" else 0
         c, t = config, self.tc
-        self._turn_noise = np.deg2rad(c.noise * c.turn_sd_deg)
-        self._fwd_noise = c.noise * c.forward_sd_frac
+        self._turn_sd = np.deg2rad(c.turn_sd_deg)
         self._k_turn = np.deg2rad(t.turn_sd_deg) ** 2
+        self._lat2 = t.lateral_sd_m**2
         self._drift = t.drift_sd_m_per_m**2
         self._drift_step = t.drift_sd_m_per_step**2
         self._offset_drift = t.offset_sd_m_per_m**2
         self._bend = np.deg2rad(t.bend_sd_deg_per_m) ** 2
         self._walk_sd = c.noise * np.array([c.offset_sd_m, np.deg2rad(c.heading_sd_deg)])
         self._angle_sd = c.noise * np.deg2rad(c.angle_sd_deg)
+        self._field = float(np.deg2rad(t.field_deg))       # ObjectTracker.field_rad
+        self._fovea = np.deg2rad(c.fovea_deg)
+        self._coverage = field_coverage(np.deg2rad(c.fovea_deg), np.deg2rad(t.field_deg))
+        self._search_area = region_area(self._field, t.search_range_m)
         prior_p = np.stack([np.eye(2) * t.prior_sd_m**2] * 2 + [np.diag(np.square(t.walkway_prior_sd))])
         self._prior_x = np.array([t.prior_xy_m, t.prior_xy_m, [0.0, 0.0]], float)
         self._prior_p = _sym(prior_p)
+        self._objects = None
 
     # --- episode start ---------------------------------------------------------------
     def reset(self, active, truth: np.ndarray) -> None:
-        """New episodes: active (B, 3) bool; truth (B, 3, 2) — each active module starts
-        from one noisy measurement of it (privileged), or is the truth (truth mode)."""
+        """New episodes: active (B, 3) bool; truth (B, 3, 2). Every tracker starts lost (the
+        prior; no episode starts from the truth) with its whole field unverified (identity);
+        truth mode: the states are the truth."""
         self.active = np.asarray(active, bool).reshape(self.B, len(MODULES))
         self._names = [np.flatnonzero(a) for a in self.active]
         self._truth = np.array(truth, float)
@@ -147,31 +156,23 @@ class PerceptionBatch:
         self.x = np.broadcast_to(self._prior_x, (self.B, 3, 2)).copy()
         self.P = np.broadcast_to(self._prior_p, (self.B, 3, 2, 2)).copy()
         self.lost = np.ones((self.B, 3), bool)
+        self.area = np.full((self.B, 2), self._search_area)
+        """(B, 2) ``ObjectTracker.unknown_area_m2`` of the object slots, m^2."""
         self._turn = np.zeros(self.B, int)
-        self._n_samples = [2 * self._n * len(n) for n in self._names]
-        finite = np.isfinite(self._truth).all(axis=2) & self.active
-        draws = [rng.standard_normal(2 * int(f.sum()) + k)
-                 for rng, f, k in zip(self.rngs, finite, self._n_samples)]
-        rows = np.arange(self.B)
-        for i in range(len(MODULES)):   # one reset measurement per module, in module order
-            offset = 2 * finite[:, :i].sum(axis=1)
-            normals = np.array([d[o:o + 2] if f else np.zeros(2)
-                                for d, o, f in zip(draws, offset.tolist(), finite[:, i])])
-            module = np.full(self.B, i)
-            z, cov, _ = self._measure(module, np.where(finite[:, i, None], self._truth[:, i], 0.0),
-                                      normals)
-            self._fuse(rows[finite[:, i]], module[finite[:, i]], z[finite[:, i]],
-                       cov[finite[:, i]])
-        self._set_samples(draws, 2 * finite.sum(axis=1))
 
-    def _set_samples(self, draws, offsets) -> None:
-        """Gaze samples (B, 3, n, 2) of the next step from each run's draw (after offset)."""
-        if not self._n:
-            return
-        self._normals = np.zeros((self.B, 3, self._n, 2))
-        for b, (d, o, k) in enumerate(zip(draws, np.asarray(offsets).tolist(), self._n_samples)):
-            names = self._names[b]
-            self._normals[b, names] = d[o:o + k].reshape(len(names), self._n, 2)
+    def p_other(self, b: int, i: int) -> float:
+        """Run b's ``ObjectTracker.p_other`` of object module i (identity hazard)."""
+        return identity_p_other(self.tc.object_density_per_m2, float(self.area[b, i]))
+
+    def _radius(self, b: int, i: int) -> float:
+        """Radius of object tracker (b, i)'s closer region (``ObjectTracker._closer_region``)."""
+        if self.lost[b, i]:
+            return self.tc.search_range_m
+        return float(np.hypot(self.x[b, i, 0], self.x[b, i, 1]))
+
+    def identity(self, b: int) -> dict[str, float]:
+        """Run b's {object module: p_other} (``Perception.identity``)."""
+        return {MODULES[i]: self.p_other(b, i) for i in self._names[b] if i != _W}
 
     # --- measurements and the Kalman update ----------------------------------------------
     def _measure(self, module: np.ndarray, value: np.ndarray, normals: np.ndarray):
@@ -205,11 +206,13 @@ class PerceptionBatch:
         cov_xy = np.matmul(np.matmul(jac, cov), np.swapaxes(jac, -1, -2))
         return np.where(walk, z, point), np.where(walk[..., None], cov, cov_xy) + 1e-12 * _EYE
 
-    def _fuse(self, rows: np.ndarray, module: np.ndarray, z: np.ndarray, r: np.ndarray) -> None:
+    def _fuse(self, rows: np.ndarray, module: np.ndarray, z: np.ndarray,
+              r: np.ndarray) -> np.ndarray:
         """``_Tracker._fuse`` of tracker ``module[k]`` of run ``rows[k]`` with the point z[k]
-        of covariance r[k] (re-initialise if lost or outside the gate, else update)."""
+        of covariance r[k] (re-initialise if lost or outside the gate, else update);
+        returns (k,) bool: re-initialised."""
         if not rows.size:
-            return
+            return np.zeros(0, bool)
         walk = module == _W
         x, P, lost = self.x[rows, module], self.P[rows, module], self.lost[rows, module]
         y = z - x
@@ -231,15 +234,21 @@ class PerceptionBatch:
             new_x[keep], new_p[keep] = xu, pu
         self.x[rows, module], self.P[rows, module] = new_x, new_p
         self.lost[rows, module] = False
+        return reinit
 
     # --- one decision step -----------------------------------------------------------
-    def step(self, q: np.ndarray, *, truth: np.ndarray, render_fn=None,
+    def step(self, q: np.ndarray, *, truth: np.ndarray, objects=None, render_fn=None,
              pose_world=None) -> BatchStep:
-        """Gaze, measure, fuse (``Perception.step``). q: (B, 3, 441, 5) Q tables (rows of
-        inactive modules unused); truth: (B, 3, 2) ground truth now."""
+        """Gaze, look, see foveally, fuse (``Perception.step``). q: (B, 3, 441, 5) Q tables
+        (rows of inactive modules unused); truth: (B, 3, 2) ground truth now; objects
+        (privileged mode): per run a pair (litter (k, 2), obstacle (k, 2)) of (distance_m,
+        angle_rad) of every present object of the class (``scenes.layout.egocentric_objects``),
+        the source of the foveal measurements."""
         del pose_world
         if truth is not None:
             self._truth = np.array(truth, float)
+        if objects is not None:
+            self._objects = objects
         if self.mode == "truth":
             return BatchStep(self, np.full(self.B, -1), {})
         losses = None
@@ -252,28 +261,76 @@ class PerceptionBatch:
             fixated = np.array([n[int(rng.integers(len(n)))] for n, rng in
                                 zip(self._names, self.rngs)])
         rows = np.arange(self.B)
-        extras = {"target_state": self.x[rows, fixated], "losses": losses}
+        extras = {"losses": losses}
         if self.renders:
-            seen, z, cov, extras["measurement"] = self._look(fixated, render_fn)
-            draws = [rng.standard_normal(2 + k) for rng, k in zip(self.rngs, self._n_samples)]
-            self._motion_normals = np.array([d[:2] for d in draws])
-            offsets = np.full(self.B, 2)
+            seen, fuses, z, cov, searched, targets, extras["measurement"] = self._look(
+                fixated, render_fn)
         else:
-            value = self._truth[rows, fixated]
-            seen = np.isfinite(value).all(axis=1)
-            seen_list = seen.tolist()
-            draws = [rng.standard_normal(4 + k if s else 2 + k)
-                     for rng, s, k in zip(self.rngs, seen_list, self._n_samples)]
-            normals = np.array([d[:2] if s else (0.0, 0.0) for d, s in zip(draws, seen_list)])
-            self._motion_normals = np.array([d[2:4] if s else d[:2]
-                                             for d, s in zip(draws, seen_list)])
-            z, cov, raw = self._measure(fixated, np.where(seen[:, None], value, 0.0), normals)
+            seen, values, normals, searched, targets = self._look_privileged(fixated)
+            fuses = seen
+            z, cov, raw = self._measure(fixated, values, normals)
             extras["measurement"] = [(raw[0][b], raw[1][b], None) for b in range(self.B)]
-            offsets = 2 * seen.astype(int) + 2
-        extras["seen"] = seen
-        self._fuse(rows[seen], fixated[seen], z[seen], cov[seen])
-        self._set_samples(draws, offsets)
+        extras["seen"], extras["searched"], extras["target"] = seen, searched, targets
+        was_lost = self.lost[rows, fixated].copy()
+        reinit = np.zeros(self.B, bool)
+        reinit[fuses] = self._fuse(rows[fuses], fixated[fuses], z[fuses], cov[fuses])
+        extras["outcome"] = self._observe(fixated, seen, fuses, reinit, was_lost, searched)
         return BatchStep(self, fixated, extras)
+
+    def _look_privileged(self, fixated: np.ndarray):
+        """Per run (its own draws, in the scalar order): search or not (p_other), the gaze
+        target, the nearest object of the class inside the foveal window (``Perception.
+        _privileged_look`` / ``_privileged_fovea``) and its measurement noise draw.
+        Returns seen (B,), values (B, 2), normals (B, 2), searched (B,), targets (B, 3)."""
+        if self._objects is None and (fixated != _W).any():
+            raise ValueError("objects=None: privileged mode needs every present object's "
+                             "(distance, angle) per class to measure foveally")
+        c = self.config
+        seen, searched = np.zeros(self.B, bool), np.zeros(self.B, bool)
+        values, normals, targets = np.zeros((self.B, 2)), np.zeros((self.B, 2)), np.zeros((self.B, 3))
+        for b, i in enumerate(fixated.tolist()):
+            rng = self.rngs[b]
+            if i == _W:
+                targets[b] = self._target(i, self.x[b, i])
+                value = self._truth[b, _W]
+                ok = bool(np.all(np.isfinite(value)))
+            else:
+                polar = np.asarray(self._objects[b][i], float).reshape(-1, 2)
+                searched[b] = rng.random() < self.p_other(b, i)
+                if searched[b]:
+                    targets[b] = peripheral_target(c, rng, nearest_in_field(polar, self._field),
+                                                   self._radius(b, i), self._field)
+                else:
+                    targets[b] = self._target(i, self.x[b, i])
+                k = foveal_nearest(polar, targets[b], eye_height_m=c.eye_height_m,
+                                   fovea_rad=self._fovea, field_rad=self._field)
+                ok = k >= 0
+                value = polar[k] if ok else None
+            if ok:
+                seen[b], values[b], normals[b] = True, value, rng.standard_normal(2)
+        return seen, values, normals, searched, targets
+
+    def _observe(self, fixated, seen, fuses, reinit, was_lost, searched) -> list[str]:
+        """The trackers' ``observe`` after the fusion: per run the outcome ("fused",
+        "acquired", "missed", "empty"), a missed object lost, the identity hazard's
+        unverified area updated (``tracking.observed_unknown``)."""
+        out = []
+        for b, i in enumerate(fixated.tolist()):
+            acquired = bool(reinit[b]) if fuses[b] else bool(was_lost[b])
+            if i == _W:
+                out.append("empty" if not fuses[b] else "acquired" if acquired else "fused")
+                continue
+            if not seen[b]:
+                self.x[b, i], self.P[b, i], self.lost[b, i] = self._prior_x[i], self._prior_p[i], True
+                self.area[b, i] = 0.0 if searched[b] else self._search_area
+                out.append("empty" if searched[b] else "missed")
+                continue
+            d = float(np.hypot(self.x[b, i, 0], self.x[b, i, 1]))
+            self.area[b, i] = observed_unknown(float(self.area[b, i]), d, acquired=acquired,
+                                               searched=bool(searched[b]),
+                                               coverage=self._coverage, field_rad=self._field)
+            out.append("acquired" if acquired else "fused")
+        return out
 
     @property
     def vision(self):
@@ -283,32 +340,72 @@ class PerceptionBatch:
         return self._vision
 
     def _look(self, fixated: np.ndarray, render_fn):
-        """Rendered measurements: turn the eye to each run's target, render, measure with
-        the fixated module's visual routine (``Perception.step``'s rendered branch)."""
+        """Rendered measurements (``Perception._rendered_look`` and the rendered branch of
+        ``Perception.step``): per run search or not, turn the eye, render, measure with the
+        fixated module's visual routine inside the foveal window."""
         if render_fn is None:
             raise ValueError("render_fn=None: rendered mode needs a render callback")
-        seen = np.zeros(self.B, bool)
+        c = self.config
+        seen, fuses = np.zeros(self.B, bool), np.zeros(self.B, bool)
+        searched, targets = np.zeros(self.B, bool), np.zeros((self.B, 3))
         z, cov, raw = np.zeros((self.B, 2)), np.tile(np.eye(2), (self.B, 1, 1)), []
         for b, i in enumerate(fixated.tolist()):
-            target = self._target(i, self.x[b, i])
-            image, intrinsics, cam_pos, cam_rot = render_fn(MODULES[i], target)
+            name, rng = MODULES[i], self.rngs[b]
+            searched[b] = i != _W and rng.random() < self.p_other(b, i)
+            if searched[b]:
+                target = peripheral_target(c, rng, None, self._radius(b, i), self._field)
+                frame = render_fn(name, target)
+                periphery = self.vision.measure(name, *frame, field_rad=self._field)
+                if periphery.seen:
+                    target = peripheral_target(c, rng, np.asarray(periphery.value, float),
+                                               self._radius(b, i), self._field)
+                    frame = render_fn(name, target)
+            else:
+                target = self._target(i, self.x[b, i])
+                frame = render_fn(name, target)
+            targets[b] = target
+            image, intrinsics, cam_pos, cam_rot = frame
             prior = float(self.x[b, _W, 1]) if self.active[b, _W] else 0.0
-            m = self.vision.measure(MODULES[i], image, intrinsics, cam_pos, cam_rot,
-                                    heading_prior_rad=prior)
+            kw = {} if i == _W else {"fovea_rad": self._fovea, "field_rad": self._field}
+            m = self.vision.measure(name, image, intrinsics, cam_pos, cam_rot,
+                                    heading_prior_rad=prior, **kw)
             raw.append((m, image))
-            if m.seen and np.all(np.isfinite(m.value)) and np.all(np.isfinite(m.covariance)):
-                seen[b] = True
+            seen[b] = m.seen and bool(np.all(np.isfinite(m.value)))
+            if seen[b] and np.all(np.isfinite(m.covariance)):
+                fuses[b] = True
                 z[b], cov[b] = m.value, m.covariance
         point, r = self._to_state(fixated, z, cov)
-        return seen, point, r, raw
+        return seen, fuses, point, r, searched, targets, raw
+
+    def _draw_samples(self):
+        """Eq. 11's belief samples per run, drawn as ``UncertaintyGaze.choose`` draws them
+        (``ObjectTracker.sample`` / ``WalkwayTracker.sample``, active modules in order):
+        the Gaussian normals (B, 3, n, 2), and the (run, module, mask, closer-region
+        values) that replace a share p_other of an object module's samples."""
+        n = self._n
+        normals = np.zeros((self.B, 3, n, 2))
+        swaps = []
+        for b, rng in enumerate(self.rngs):
+            for i in self._names[b].tolist():
+                normals[b, i] = rng.standard_normal((n, 2))
+                if i == _W:
+                    continue
+                other = rng.random(n) < self.p_other(b, i)
+                if other.any():
+                    swaps.append((b, i, other, closer_region(rng, int(other.sum()),
+                                                             self._radius(b, i), self._field)))
+        return normals, swaps
 
     def _choose_uncertainty(self, q: np.ndarray):
         """Eq. 11 losses (B, 3) (-inf where inactive) and the fixated module per run."""
+        normals, swaps = self._draw_samples()
         chol = np.linalg.cholesky(self.P + 1e-12 * _EYE)
-        pts = self.x[:, :, None, :] + np.matmul(self._normals, np.swapaxes(chol, -1, -2))
+        pts = self.x[:, :, None, :] + np.matmul(normals, np.swapaxes(chol, -1, -2))
         vals = pts.copy()
         vals[:, _OBJ] = _polar(pts[:, _OBJ])
         vals[:, _W, :, 1] = wrap(pts[:, _W, :, 1])
+        for b, i, other, closer in swaps:   # identity: samples of another, closer object
+            vals[b, i, other] = closer
         samples = _states(vals)                                         # (B, 3, n)
         rows = np.arange(self.B)[:, None, None]
         per_sample = q[rows, np.arange(3)[None, :, None], samples]       # (B, 3, n, 5)
@@ -334,16 +431,21 @@ class PerceptionBatch:
         return _states(vals[:, :, None, :])[..., 0]
 
     def predict_motion(self, turn_rad: np.ndarray, forward_m: float) -> None:
-        """Propagate every tracker with each run's noisy efference copy (B,) of the turn."""
+        """Propagate every tracker with each run's noisy efference copy (B,) of the turn,
+        the stride and a sideways step (``Perception.predict_motion``: errors times growth)."""
         if self.mode == "truth":
             return
-        normals = self._motion_normals
-        turn = np.asarray(turn_rad, float) + self._turn_noise * normals[:, 0]
-        fwd = float(forward_m) * (1.0 + self._fwd_noise * normals[:, 1])
-        self._predict_objects(turn, fwd)
-        self._predict_walkway(turn, fwd)
+        c = self.config
+        e = c.growth * np.array([rng.standard_normal(3) for rng in self.rngs])
+        turn = np.asarray(turn_rad, float) + self._turn_sd * e[:, 0]
+        fwd = float(forward_m) * (1.0 + c.forward_sd_frac * e[:, 1])
+        lateral = c.lateral_sd_m * e[:, 2]
+        self._predict_objects(turn, fwd, lateral)
+        self._predict_walkway(turn, fwd, lateral)
 
-    def _predict_objects(self, turn: np.ndarray, fwd: np.ndarray) -> None:
+    def _predict_objects(self, turn: np.ndarray, fwd: np.ndarray, lateral: np.ndarray) -> None:
+        """``ObjectTracker.predict`` of both object slots: motion, crossings (picked up,
+        passed, out of the field) and the identity hazard's growth."""
         t = self.tc
         f = np.abs(fwd)
         rot = _rot(-turn)[:, None]                                        # (B, 1, 2, 2)
@@ -352,34 +454,53 @@ class PerceptionBatch:
         perp = np.stack([-p[..., 1], p[..., 0]], -1)
         q = self._k_turn * (perp[..., :, None] * perp[..., None, :])
         q[..., 0, 0] += _pow2(t.forward_sd_frac * f)[:, None]
+        q[..., 1, 1] += self._lat2
         q = q + _EYE * (self._drift * f + self._drift_step)[:, None, None, None]
         x0 = x[..., 0]
-        new_x = p + np.stack([-fwd, 0.0 * fwd], -1)[:, None]
+        a0 = np.arctan2(p[..., 1], p[..., 0])
+        new_x = p + np.stack([-fwd, -lateral], -1)[:, None]
         new_p = 1.0 * np.matmul(np.matmul(rot, P), np.swapaxes(rot, -1, -2)) + q
-        crossed = (x0 >= -t.behind_m) & (-t.behind_m > new_x[..., 0])
-        picked = np.zeros_like(crossed)
-        picked[:, MODULES.index("litter")] = (np.hypot(new_x[:, 0, 0], new_x[:, 0, 1])
-                                              < t.pickup_radius_m)
-        lost = self.lost[:, _OBJ] | crossed | picked
+        d = np.hypot(new_x[..., 0], new_x[..., 1])
+        a = np.arctan2(new_x[..., 1], new_x[..., 0])
+        crossed = ((x0 >= -t.behind_m) & (-t.behind_m > new_x[..., 0])
+                   | (np.abs(a0) <= self._field) & (self._field < np.abs(a)))
+        crossed[:, MODULES.index("litter")] |= d[:, 0] < t.pickup_radius_m
+        was_lost = self.lost[:, _OBJ].copy()
+        lost = was_lost | crossed
         self.x[:, _OBJ] = np.where(lost[..., None], self._prior_x[_OBJ], new_x)
         self.P[:, _OBJ] = np.where(lost[..., None, None], self._prior_p[_OBJ], new_p)
         self.lost[:, _OBJ] = lost
+        f_list, turn_list, d_list = f.tolist(), turn.tolist(), d.tolist()
+        for b in range(self.B):
+            for i in self._names[b].tolist():
+                if i == _W:
+                    continue
+                if was_lost[b, i]:
+                    self.area[b, i] = grown_unknown(float(self.area[b, i]), t.search_range_m,
+                                                    f_list[b], turn_list[b], self._field)
+                elif lost[b, i]:
+                    self.area[b, i] = self._search_area
+                else:
+                    self.area[b, i] = grown_unknown(float(self.area[b, i]), d_list[b][i],
+                                                    f_list[b], turn_list[b], self._field)
 
-    def _predict_walkway(self, turn: np.ndarray, fwd: np.ndarray) -> None:
+    def _predict_walkway(self, turn: np.ndarray, fwd: np.ndarray, lateral: np.ndarray) -> None:
+        """``WalkwayTracker.predict`` (EKF with the sideways step)."""
         t = self.tc
         o, h = self.x[:, _W, 0], self.x[:, _W, 1]
         h2 = h + turn
-        fc = fwd * np.cos(h2)
+        cos, sin = np.cos(h2), np.sin(h2)
+        fc = fwd * cos
         jac = np.zeros((self.B, 2, 2))
-        jac[:, 0, 0], jac[:, 0, 1], jac[:, 1, 1] = 1.0, fc, 1.0
+        jac[:, 0, 0], jac[:, 0, 1], jac[:, 1, 1] = 1.0, fc - lateral * sin, 1.0
         g = np.stack([fc, np.ones(self.B)], -1)
         q = self._k_turn * (g[:, :, None] * g[:, None, :])
-        q[:, 0, 0] += (_pow2(np.sin(h2) * t.forward_sd_frac * fwd)
-                       + self._offset_drift * np.abs(fwd))
+        q[:, 0, 0] += (_pow2(sin * t.forward_sd_frac * fwd) + self._offset_drift * np.abs(fwd)
+                       + _pow2(cos * t.lateral_sd_m))
         q[:, 1, 1] += self._bend * np.abs(fwd)
         self.P[:, _W] = 1.0 * np.matmul(np.matmul(jac, self.P[:, _W]),
                                         np.swapaxes(jac, -1, -2)) + q
-        self.x[:, _W, 0] = o + fwd * np.sin(h2)
+        self.x[:, _W, 0] = o + fwd * sin + lateral * cos
         self.x[:, _W, 1] = wrap(h2)
 
     # --- reading the beliefs -----------------------------------------------------------
@@ -414,7 +535,7 @@ class PerceptionBatch:
         if i < 0:
             return PerceptionStep()
         ex = step._extras
-        target = self._target(i, ex["target_state"][b])
+        target = ex["target"][b].copy()
         image = None
         if self.renders:
             m, image = ex["measurement"][b]
@@ -422,9 +543,11 @@ class PerceptionBatch:
             z, cov, _ = ex["measurement"][b]
             m = Measurement(value=z.copy(), covariance=cov.copy(), seen=True)
         else:
-            m = Measurement.not_seen(reason="no object")
+            m = Measurement.not_seen(reason="no object" if i == _W
+                                     else "nothing in the foveal window")
         losses = {} if ex["losses"] is None else {
             MODULES[k]: float(ex["losses"][b, k]) for k in self._names[b]}
         world = None if pose_world is None else ground_to_world(target, *pose_world)
-        return PerceptionStep(fixated=MODULES[i], measurement=m, target_ground_xyz=target,
+        return PerceptionStep(fixated=MODULES[i], searched=bool(ex["searched"][b]),
+                              outcome=ex["outcome"][b], measurement=m, target_ground_xyz=target,
                               target_world_xyz=world, losses=losses, image=image)

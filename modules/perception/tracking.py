@@ -29,21 +29,40 @@ error the offset row, and bends of the walkway add ``bend_sd_deg_per_m`` of head
 noise per metre walked. Heading residuals are wrapped to [-pi, pi).
 
 Re-acquisition (which object a litter/obstacle tracker follows). The module state is the
-NEAREST object, whose identity changes when the tracked one is picked up, passed, or a
-closer one appears. The tracker follows one object and re-initialises from a
-measurement (mean = measured point, covariance = the measurement's) instead of fusing
-it when
-  * the tracker is ``lost`` (never initialised, ``mark_lost()`` was called, the tracked
-    object was predicted to be picked up: within ``pickup_radius_m`` of the root when
-    ``pickup`` is on (litter), or passed behind: x crossed -``behind_m`` this step; an
-    object measured when already behind is kept, so that a privileged "nearest object"
-    behind the avatar does not re-trigger), or
+NEAREST object within the field (|bearing| <= ``field_deg``, the paper's +-50 deg), whose
+identity changes when the tracked one is picked up, leaves the field, or a closer one
+appears. The tracker follows one object and re-initialises from a measurement (mean =
+measured point, covariance = the measurement's) instead of fusing it when
+  * the tracker is ``lost`` (never initialised — every episode starts lost —,
+    ``mark_lost()`` was called, the tracked object was predicted to be picked up: within
+    ``pickup_radius_m`` of the root when ``pickup`` is on (litter), to leave the field:
+    its bearing crossed +-``field_deg``, or to be passed: x crossed -``behind_m``), or
   * the measurement fails the Mahalanobis gate: (z - x)^T (P + R)^-1 (z - x) >
     ``gate_chi2`` (99 % of chi^2 with 2 dof by default), i.e. it is another object.
-A lost tracker's belief is a broad prior (``prior_xy_m``, ``prior_sd_m``: "some object
-a few metres ahead"), so its uncertainty — and its claim on gaze — is large until a
-fixation re-acquires an object. The walkway tracker uses the same gate (a direction
-branch flip or a bend re-initialises it). ``reacquisitions`` counts gate re-inits.
+A lost tracker's mean is ``prior_xy_m`` (what the module acts on: "no object known",
+the far distance bin) and its belief for Eq. 11 is spread over the field within
+``search_range_m``, so its uncertainty — and its claim on gaze — is large until a
+fixation finds an object. The walkway tracker uses the same gate (a direction branch
+flip or a bend re-initialises it). ``reacquisitions`` counts gate re-inits.
+
+Identity uncertainty (``ObjectTracker.p_other``). A foveal fixation inspects only part of
+the field, so the tracker cannot know that no closer object has come into range. Model:
+unseen objects of the class are a Poisson process of density ``object_density_per_m2``;
+``unknown_area_m2`` is the area of the "closer region" (distance < the tracked one's,
+|bearing| <= field) not verified empty. Each step it grows by the area that enters it
+(forward * 2 d sin(field) through its far arc, plus |turn| d^2 / 2 swept by its edge),
+capped at the region's area field * d^2; each fixation clears the share ``coverage`` of
+it that the foveal window inspected (modules/perception/fovea.py). Then
+
+    p_other = 1 - exp(-object_density_per_m2 * unknown_area_m2)      (1 when lost)
+
+is the chance that another object is now the nearest (for a lost tracker: that an
+object is in the field at all — after a search found none, "no object" is known and the
+area grows again only as new ground comes into range). ``sample`` mixes it in: a share
+p_other of the belief samples lies in the closer region (uniform in distance and bearing) (Eq. 11 sees it), and
+a fixation either looks at the tracked object or, with probability p_other, searches: the periphery sends the eye to the nearest object of the class it sees
+(modules/perception/core.py), and the object found there re-acquires or confirms the
+track (``observe``; a search inspects the whole field, so it clears unknown_area_m2).
 """
 from __future__ import annotations
 
@@ -62,6 +81,8 @@ class TrackerConfig:
     (the avatar's own heading noise is N(0, 1 deg^2))."""
     forward_sd_frac: float = 0.02
     """S.d. of the distance walked per step as a fraction of the commanded forward_m."""
+    lateral_sd_m: float = 0.0
+    """S.d. of the unknown sideways component of a step, metres (efference-copy error)."""
     drift_sd_m_per_m: float = 0.02
     """Extra isotropic position noise of a tracked object per metre walked, metres."""
     drift_sd_m_per_step: float = 0.01
@@ -72,24 +93,38 @@ class TrackerConfig:
     """Walkway offset noise per metre walked, metres."""
     gate_chi2: float = 9.21
     """Mahalanobis gate (squared) above which a measurement re-initialises the tracker."""
-    prior_xy_m: tuple[float, float] = (4.0, 0.0)
-    """Belief mean of a lost object tracker, avatar ground frame, metres."""
+    prior_xy_m: tuple[float, float] = (25.0, 0.0)
+    """Belief mean of a lost object tracker, avatar ground frame, metres: the state the
+    module acts on while it knows no object — the last distance bin (>= 20 m), what the
+    truth gives when no object is in the field."""
     prior_sd_m: float = 3.0
     """Belief s.d. (each axis) of a lost object tracker, metres."""
     pickup_radius_m: float = 0.45
     """With pickup on, an object predicted this close to the root is taken as collected."""
     behind_m: float = 1.0
     """An object predicted more than this far behind the avatar (x < -behind_m) is passed."""
+    field_deg: float = 50.0
+    """The module's object is the nearest one at most this many degrees off the heading
+    (the paper's state: "angles ... smaller than 50 deg"); a tracked object predicted to
+    cross it is lost."""
+    object_density_per_m2: float = 0.06
+    """Density of unseen objects of one class for the identity hazard, per m^2 (the default
+    scene: ~37 objects per class over ~140 m x 4 m)."""
+    search_range_m: float = 10.0
+    """A lost tracker looks for its object within this distance (uniform over the field)."""
     walkway_prior_sd: tuple[float, float] = (1.0, 0.5)
     """Belief s.d. of a lost walkway tracker: (offset_m, heading_rad); mean (0, 0)."""
 
     def __post_init__(self):
-        for f in ("turn_sd_deg", "forward_sd_frac", "drift_sd_m_per_m", "drift_sd_m_per_step",
-                  "bend_sd_deg_per_m", "offset_sd_m_per_m", "pickup_radius_m", "behind_m"):
+        for f in ("turn_sd_deg", "forward_sd_frac", "lateral_sd_m", "drift_sd_m_per_m",
+                  "drift_sd_m_per_step", "bend_sd_deg_per_m", "offset_sd_m_per_m",
+                  "pickup_radius_m", "behind_m", "object_density_per_m2"):
             v = getattr(self, f)
             if not (np.isfinite(v) and v >= 0):
                 raise ValueError(f"{f}={v!r}: must be a finite number >= 0")
-        for f in ("gate_chi2", "prior_sd_m"):
+        if not 0 < self.field_deg <= 180:
+            raise ValueError(f"field_deg={self.field_deg!r}: must be in (0, 180]")
+        for f in ("gate_chi2", "prior_sd_m", "search_range_m"):
             v = getattr(self, f)
             if not (np.isfinite(v) and v > 0):
                 raise ValueError(f"{f}={v!r}: must be a finite number > 0")
@@ -107,6 +142,46 @@ def wrap(a):
 def _rot(theta: float) -> np.ndarray:
     c, s = np.cos(theta), np.sin(theta)
     return np.array([[c, -s], [s, c]])
+
+
+def region_area(field_rad: float, d: float) -> float:
+    """Area (m^2) of the field sector (|bearing| <= field_rad) closer than d metres."""
+    return field_rad * d * d
+
+
+def identity_p_other(density_per_m2: float, unknown_area_m2: float) -> float:
+    """p_other = 1 - exp(-density * unknown area): the chance that an unseen object lies in
+    the unverified part of the closer region (module docstring, identity)."""
+    return float(1.0 - np.exp(-density_per_m2 * unknown_area_m2))
+
+
+def grown_unknown(area_m2: float, d: float, forward_m: float, turn_rad: float,
+                  field_rad: float) -> float:
+    """Unverified area after a step: + the area entering the closer region of radius d
+    (forward * 2 d sin(field) through its far arc, |turn| d^2 / 2 swept by its edge),
+    capped at the region's area field * d^2."""
+    grown = area_m2 + forward_m * 2.0 * d * np.sin(min(field_rad, np.pi / 2)) \
+        + abs(turn_rad) * d * d / 2.0
+    return float(min(grown, region_area(field_rad, d)))
+
+
+def observed_unknown(area_m2: float, d: float, *, acquired: bool, searched: bool,
+                     coverage: float, field_rad: float) -> float:
+    """Unverified area after a fixation that saw an object at distance d: a search
+    inspected the whole field (0); a foveal look cleared the share ``coverage``; a newly
+    acquired object starts from its whole closer region."""
+    keep = 0.0 if searched else 1.0 - float(np.clip(coverage, 0.0, 1.0))
+    if acquired:
+        return region_area(field_rad, d) * keep
+    return min(area_m2 * keep, region_area(field_rad, d))
+
+
+def closer_region(rng: np.random.Generator, n: int, radius_m: float,
+                  field_rad: float) -> np.ndarray:
+    """(n, 2) (distance_m, angle_rad) uniform in distance (< radius_m) and bearing (within
+    +-field_rad): where another, closer object may be (draws: random(n), uniform(n))."""
+    return np.column_stack([radius_m * rng.random(int(n)),
+                            rng.uniform(-field_rad, field_rad, int(n))])
 
 
 def polar_to_xy(value: np.ndarray, cov: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -202,41 +277,78 @@ class _Tracker:
 
 
 class ObjectTracker(_Tracker):
-    """Position (x, y) of one litter / obstacle object in the avatar ground frame."""
+    """Position (x, y) of one litter / obstacle object in the avatar ground frame, and the
+    chance ``p_other`` that another object has become the nearest (module docstring)."""
 
     def __init__(self, config: TrackerConfig = TrackerConfig(), *, pickup: bool = False):
         """pickup: the object disappears when reached (litter); see the module docstring."""
         super().__init__(config)
         self.pickup = pickup
+        self.unknown_area_m2 = 0.0
+        """Area of the closer region not verified empty, m^2 (identity hazard)."""
         self.reset(None, None)
 
     _value_name = "xy"   # reset(xy, cov): the object's (x, y) in the avatar ground frame, m
 
+    def reset(self, value, cov) -> None:
+        """Start from the point ``value`` (identity certain: p_other = 0), or lost if None."""
+        super().reset(value, cov)
+        if value is not None:
+            self.unknown_area_m2 = 0.0
+
     def mark_lost(self) -> None:
-        """Forget the tracked object: belief = the broad prior; the next measurement re-inits."""
+        """Forget the tracked object: belief = the broad prior, the whole field within
+        search_range_m unverified; the next measurement re-inits."""
         self._set(self.config.prior_xy_m, np.eye(2) * self.config.prior_sd_m**2)
         self.lost = True
+        self.unknown_area_m2 = self._region_area(self.config.search_range_m)
 
-    def predict(self, turn_rad: float, forward_m: float) -> None:
-        """Propagate with the avatar's commanded turn (rad, left +) and walk (m) this step."""
+    @property
+    def field_rad(self) -> float:
+        return float(np.deg2rad(self.config.field_deg))
+
+    def _region_area(self, d: float) -> float:
+        """Area (m^2) of the field sector closer than d."""
+        return region_area(self.field_rad, d)
+
+    @property
+    def p_other(self) -> float:
+        """Probability that the module's object is not the tracked one (lost: that there
+        is an object in the field within search_range_m at all)."""
+        return identity_p_other(self.config.object_density_per_m2, self.unknown_area_m2)
+
+    def _grow_unknown(self, d: float, forward_m: float, turn_rad: float) -> None:
+        """Area entering the closer region of radius d this step, capped at its area."""
+        self.unknown_area_m2 = grown_unknown(self.unknown_area_m2, d, forward_m, turn_rad,
+                                             self.field_rad)
+
+    def predict(self, turn_rad: float, forward_m: float, lateral_m: float = 0.0) -> None:
+        """Propagate with the avatar's commanded turn (rad, left +), walk (m) and sideways
+        step (m, left +) this step; the identity hazard grows (module docstring)."""
         c = self.config
         f = np.abs(float(forward_m))
         rot = _rot(-float(turn_rad))
-        if self.lost:  # the prior is "somewhere ahead": it does not move with the avatar
-            self.mark_lost()
+        if self.lost:  # the prior does not move with the avatar; new objects may enter
+            self._set(self.config.prior_xy_m, np.eye(2) * self.config.prior_sd_m**2)
+            self._grow_unknown(c.search_range_m, f, float(turn_rad))
             return
         p = rot @ self.mean
         perp = np.array([-p[1], p[0]])  # d p / d(-turn) direction, length |p|
         q = (np.deg2rad(c.turn_sd_deg) ** 2 * np.outer(perp, perp)
-             + np.diag([(c.forward_sd_frac * f) ** 2, 0.0])
+             + np.diag([(c.forward_sd_frac * f) ** 2, c.lateral_sd_m**2])
              + np.eye(2) * (c.drift_sd_m_per_m**2 * f + c.drift_sd_m_per_step**2))
-        x0 = self.kf.x[0, 0]
-        self.kf.predict(u=np.array([[float(forward_m)]]), B=np.array([[-1.0], [0.0]]),
-                        F=rot, Q=q)
+        x0, a0 = self.kf.x[0, 0], float(np.arctan2(p[1], p[0]))
+        self.kf.predict(u=np.array([[float(forward_m)], [float(lateral_m)]]),
+                        B=-np.eye(2), F=rot, Q=q)
         x, y = self.mean
-        # only a crossing counts: an object measured already behind stays tracked
-        if (self.pickup and np.hypot(x, y) < c.pickup_radius_m) or (x0 >= -c.behind_m > x):
+        d, a = float(np.hypot(x, y)), float(np.arctan2(y, x))
+        field = self.field_rad
+        # only a crossing counts: an object measured already behind / outside stays tracked
+        if ((self.pickup and d < c.pickup_radius_m) or (x0 >= -c.behind_m > x)
+                or (abs(a0) <= field < abs(a))):
             self.mark_lost()
+            return
+        self._grow_unknown(d, f, float(turn_rad))
 
     def update(self, m: Measurement) -> bool:
         """Fuse a (distance_m, angle_rad) measurement; False if it was not seen (skipped).
@@ -248,6 +360,42 @@ class ObjectTracker(_Tracker):
         z, r = polar_to_xy(m.value, m.covariance)
         self._fuse(z, r + 1e-12 * np.eye(2))
         return True
+
+    def observe(self, m: Measurement, *, coverage: float, searched: bool) -> str:
+        """Outcome of a foveal fixation; returns "fused", "acquired", "missed" or "empty".
+
+        m: the nearest object of the class inside the window (or not seen); coverage: the
+        share of the closer region the window inspected (fovea.field_coverage); searched:
+        the eye was sent by the periphery to the nearest object of the class it saw in
+        the field (modules/perception/core.py), so the field has been inspected. A
+        tracked object not found where it was looked for is lost ("missed"); a search
+        that finds nothing leaves the tracker lost ("empty").
+        """
+        if not (m.seen and np.all(np.isfinite(m.value))):
+            self.mark_lost()
+            if searched:  # the periphery saw none in the field: "no object" is known
+                self.unknown_area_m2 = 0.0
+                return "empty"
+            return "missed"
+        was_lost, before = self.lost, self.reacquisitions
+        self.update(m)
+        acquired = was_lost or self.reacquisitions > before
+        self.unknown_area_m2 = observed_unknown(self.unknown_area_m2, self.polar()[0],
+                                                acquired=acquired, searched=searched,
+                                                coverage=coverage, field_rad=self.field_rad)
+        return "acquired" if acquired else "fused"
+
+    def _closer_region(self, rng: np.random.Generator, n: int) -> np.ndarray:
+        """(n, 2) (distance_m, angle_rad) of the closer region: the field sector closer than
+        the tracked object (within search_range_m when lost), uniform in distance and
+        bearing (the nearest of a Poisson process lies nearer than a uniform-area draw)."""
+        radius = self.config.search_range_m if self.lost else self.polar()[0]
+        return closer_region(rng, n, radius, self.field_rad)
+
+    def search_point(self, rng: np.random.Generator) -> np.ndarray:
+        """(2,) ground (x, y) of a point drawn from the closer region."""
+        d, a = self._closer_region(rng, 1)[0]
+        return np.array([d * np.cos(a), d * np.sin(a)])
 
     def polar(self) -> tuple[float, float]:
         """(distance_m, angle_rad) of the belief mean."""
@@ -263,7 +411,13 @@ class ObjectTracker(_Tracker):
         return np.column_stack([np.hypot(xy[:, 0], xy[:, 1]), np.arctan2(xy[:, 1], xy[:, 0])])
 
     def sample(self, rng: np.random.Generator, n: int) -> np.ndarray:
-        return self.sample_polar(rng, n)
+        """(n, 2) (distance_m, angle_rad): a share p_other of them from the closer region
+        (all when lost), the rest from the Gaussian belief (module docstring)."""
+        out = self.sample_polar(rng, n)
+        other = rng.random(int(n)) < self.p_other
+        if other.any():
+            out[other] = self._closer_region(rng, int(other.sum()))
+        return out
 
 
 class WalkwayTracker(_Tracker):
@@ -283,19 +437,30 @@ class WalkwayTracker(_Tracker):
         self._set([0.0, 0.0], np.diag(np.square(self.config.walkway_prior_sd)))
         self.lost = True
 
-    def predict(self, turn_rad: float, forward_m: float) -> None:
-        """heading += turn; offset += forward * sin(heading) (EKF; module docstring)."""
+    def predict(self, turn_rad: float, forward_m: float, lateral_m: float = 0.0) -> None:
+        """heading += turn; offset += forward sin(heading) + lateral cos(heading) (EKF;
+        module docstring); lateral_m = the sideways step component, left +."""
         c = self.config
-        f = float(forward_m)
+        f, lat = float(forward_m), float(lateral_m)
         o, h = self.mean
         h2 = h + float(turn_rad)
-        jac = np.array([[1.0, f * np.cos(h2)], [0.0, 1.0]])
+        jac = np.array([[1.0, f * np.cos(h2) - lat * np.sin(h2)], [0.0, 1.0]])
         g_turn = np.array([f * np.cos(h2), 1.0])
         q = (np.deg2rad(c.turn_sd_deg) ** 2 * np.outer(g_turn, g_turn)
-             + np.diag([(np.sin(h2) * c.forward_sd_frac * f) ** 2 + c.offset_sd_m_per_m**2 * abs(f),
+             + np.diag([(np.sin(h2) * c.forward_sd_frac * f) ** 2 + c.offset_sd_m_per_m**2 * abs(f)
+                        + (np.cos(h2) * c.lateral_sd_m) ** 2,
                         np.deg2rad(c.bend_sd_deg_per_m) ** 2 * abs(f)]))
         self.kf.predict(F=jac, Q=q)
-        self.kf.x = np.array([[o + f * np.sin(h2)], [float(wrap(h2))]])
+        self.kf.x = np.array([[o + f * np.sin(h2) + lat * np.cos(h2)], [float(wrap(h2))]])
+
+    def observe(self, m: Measurement, *, coverage: float = 1.0, searched: bool = False) -> str:
+        """Outcome of a fixation (same contract as ObjectTracker.observe; the walkway is
+        always where the eye looks): "acquired", "fused" or "empty" (not seen, kept)."""
+        del coverage, searched
+        was_lost, before = self.lost, self.reacquisitions
+        if not self.update(m):
+            return "empty"
+        return "acquired" if was_lost or self.reacquisitions > before else "fused"
 
     def update(self, m: Measurement) -> bool:
         """Fuse an (offset_m, heading_rad) measurement; False if not seen (skipped)."""

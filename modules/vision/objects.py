@@ -6,7 +6,9 @@ components -> a coarse distance per blob keeps only the candidates for the neare
 per candidate a ground-contact pixel -> back-projection through the pinhole onto a
 horizontal plane -> the cylinder centre -> polar coordinates in the avatar ground frame
 and a covariance from the pixel noise (col/row/border sigmas) propagated through the
-back-projection Jacobian. The nearest blob wins.
+back-projection Jacobian. The nearest blob wins — with a foveal window
+(``measure(..., fovea_rad=...)``, rendered perception) the nearest among the blobs whose
+centre lies within the window around the optical axis; nothing outside it is measured.
 
 Contact pixel. With no anti-aliasing a pixel shows the object iff its centre ray hits
 it, so the object's lowest image point lies on the bottom edge of its lowest pixel
@@ -142,34 +144,55 @@ class ObjectRoutine:
         return m
 
     def measure(self, rgb: np.ndarray, intrinsics: Mapping, cam_position, cam_rot, *,
-                depth: np.ndarray | None = None, hsv: np.ndarray | None = None) -> Measurement:
+                depth: np.ndarray | None = None, hsv: np.ndarray | None = None,
+                fovea_rad: float | None = None, field_rad: float = np.pi) -> Measurement:
         """Nearest object as (distance_m, angle_rad) in the avatar ground frame.
 
         rgb: (H, W, 3) uint8; intrinsics: dict fx, fy, cx, cy, width, height;
         cam_position: (3,) metres and cam_rot: (3, 3) ground-from-camera (camera.py);
         depth: optional (H, W) float z-depth in metres (MuJoCo depth rendering);
         hsv: optional precomputed cv2.COLOR_RGB2HSV of rgb (shared between routines).
-        Only blobs whose coarse range (bounding-box bottom on the ground) is near the
-        smallest one are measured fully, which keeps the cost flat in the blob count.
+        fovea_rad: the foveal window — only detections whose centre (at half the object
+        height) lies within this angle of the optical axis count (None: the whole
+        frame); field_rad: only detections at most this far off the heading count.
+        Without a window, only blobs whose coarse range (bounding-box bottom on the
+        ground) is near the smallest one are measured fully (cost flat in the blob count).
         """
-        dets = self.detect_all(rgb, intrinsics, cam_position, cam_rot, depth=depth, hsv=hsv,
-                               nearest_only=True)
+        if fovea_rad is None:
+            dets = self.detect_all(rgb, intrinsics, cam_position, cam_rot, depth=depth, hsv=hsv,
+                                   nearest_only=True)
+        else:
+            dets = self.detect_all(rgb, intrinsics, cam_position, cam_rot, depth=depth, hsv=hsv,
+                                   fovea_rad=fovea_rad)
+            dets = [m for m in dets if self.foveal_angle(m, cam_position, cam_rot) <= fovea_rad]
+        dets = [m for m in dets if abs(m.value[1]) <= field_rad]
         if not dets:
             return Measurement.not_seen(n_blobs=0)
         best = min(dets, key=lambda m: m.value[0])
         best.extras["n_candidates"] = len(dets)
         return best
 
+    def foveal_angle(self, m: Measurement, cam_position, cam_rot) -> float:
+        """Angle (rad) between the optical axis and the ray to detection m's centre."""
+        axis = np.asarray(cam_rot, float) @ np.array([0.0, 0.0, -1.0])
+        ray = np.array([*m.ground_xy, 0.5 * self.config.height_m]) - np.asarray(cam_position, float)
+        return float(np.arccos(np.clip(ray @ axis / max(np.linalg.norm(ray), 1e-9), -1.0, 1.0)))
+
     def detect_all(self, rgb, intrinsics, cam_position, cam_rot, *, depth=None,
-                   hsv=None, nearest_only: bool = False) -> list[Measurement]:
+                   hsv=None, nearest_only: bool = False,
+                   fovea_rad: float | None = None) -> list[Measurement]:
         """One Measurement per blob of the object colour (unsorted); [] if none.
 
-        nearest_only: measure only the candidates for the nearest blob (see measure).
+        nearest_only: measure only the candidates for the nearest blob (see measure);
+        fovea_rad: measure only blobs that reach within fovea_rad + 3 deg of the optical
+        axis (the caller tests the measured centres exactly).
         """
         rgb, pos, rot, hsv = prepare_frame(rgb, intrinsics, cam_position, cam_rot, hsv)
         mask = self.mask(hsv, ground_range(intrinsics, pos, rot) < self.config.max_range_m)
         n, labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
         ks = np.arange(1, n)[stats[1:, cv2.CC_STAT_AREA] >= self.config.min_area_px]
+        if fovea_rad is not None and len(ks):
+            ks = ks[self._near_axis(stats[ks], intrinsics, fovea_rad + np.deg2rad(3.0))]
         if nearest_only and len(ks) > 1:
             ks = ks[self._candidates(stats[ks], intrinsics, pos, rot)]
         out = []
@@ -181,6 +204,16 @@ class ObjectRoutine:
             if m is not None:
                 out.append(m)
         return out
+
+    @staticmethod
+    def _near_axis(stats: np.ndarray, intr, radius_rad: float) -> np.ndarray:
+        """Boolean (K,) of blobs whose bounding box comes within radius_rad of the optical
+        axis (the principal point): the box point nearest to it, as a pinhole angle."""
+        x0, y0 = stats[:, cv2.CC_STAT_LEFT], stats[:, cv2.CC_STAT_TOP]
+        u = np.clip(intr["cx"], x0, x0 + stats[:, cv2.CC_STAT_WIDTH])
+        v = np.clip(intr["cy"], y0, y0 + stats[:, cv2.CC_STAT_HEIGHT])
+        tan = np.hypot((u - intr["cx"]) / intr["fx"], (v - intr["cy"]) / intr["fy"])
+        return np.arctan(tan) <= radius_rad
 
     def _candidates(self, stats: np.ndarray, intr, pos, rot) -> np.ndarray:
         """Boolean (K,) of blobs that may be the nearest.

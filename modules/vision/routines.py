@@ -36,10 +36,12 @@ class VisualRoutines:
 
     def measure(self, name: str, rgb: np.ndarray, intrinsics: Mapping, cam_position, cam_rot, *,
                 depth: np.ndarray | None = None, heading_prior_rad: float = 0.0,
-                hsv: np.ndarray | None = None) -> Measurement:
+                hsv: np.ndarray | None = None, fovea_rad: float | None = None,
+                field_rad: float = np.pi) -> Measurement:
         """Run routine name ("litter", "obstacle", "walkway") on one frame.
 
-        Arguments as in ObjectRoutine.measure; depth is used by the object routines only,
+        Arguments as in ObjectRoutine.measure; depth, fovea_rad (the foveal window around
+        the optical axis) and field_rad are used by the object routines only,
         heading_prior_rad by the walkway routine only.
         """
         if name not in self.routines:
@@ -48,7 +50,8 @@ class VisualRoutines:
             return self.routines[name].measure(rgb, intrinsics, cam_position, cam_rot,
                                                heading_prior_rad=heading_prior_rad, hsv=hsv)
         return self.routines[name].measure(rgb, intrinsics, cam_position, cam_rot,
-                                           depth=depth, hsv=hsv)
+                                           depth=depth, hsv=hsv, fovea_rad=fovea_rad,
+                                           field_rad=field_rad)
 
     def measure_all(self, rgb: np.ndarray, intrinsics: Mapping, cam_position, cam_rot, *,
                     names: Iterable[str] = MODULES, depth: np.ndarray | None = None,

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from avatar.walker import AvatarConfig
-from modules.constants import ACTIONS_DEG, MODULES
+from modules.constants import ACTIONS_DEG, MODULES, OBJECT_TRUTH_KEYS
 from modules.perception import PerceptionConfig, make_perception
 from modules.discretize import (angle_edges, distance_edges, heading_edges, object_state,
                                 offset_edges, walkway_state)
@@ -19,20 +19,29 @@ ACTIVE = [("litter", "obstacle"), ("litter", "walkway"), ("obstacle", "walkway")
 
 
 def _truths(steps: int, seed: int = 0):
-    """(steps, B, 3, 2) ground truth along random walks, and the (steps, B) actions."""
+    """(steps, B, 3, 2) ground truth along random walks, the (steps, B) actions, and per
+    step the B (litter, obstacle) polar arrays of every present object (foveal source)."""
     world = KinematicWalkway(load_spec("default"), TaskConfig(), AvatarConfig())
     rng = np.random.default_rng(seed)
     world.reset([rng.integers(0, 2**32, 4).astype(np.uint32) for _ in ACTIVE], ACTIVE)
-    truths, actions = [], []
+    truths, actions, objects = [], [], []
     for t in range(steps):
         truths.append(world.truth())
+        objects.append(world.objects())
         acts = rng.integers(0, 5, len(ACTIVE)) if t % 3 else np.full(len(ACTIVE), 2)
         actions.append(acts)
         world.step(acts)
-    return np.array(truths), np.array(actions)
+    return np.array(truths), np.array(actions), objects
 
 
-def _play(cfg, runs, truths, actions, q, seeds):
+def _truth_dict(truths, objects, t, b):
+    """Run b's scalar truth at step t: the module states and the per-class object arrays."""
+    out = {m: truths[t, b, i] for i, m in enumerate(MODULES)}
+    out.update({OBJECT_TRUTH_KEYS[m]: objects[t][b][i] for i, m in enumerate(MODULES[:2])})
+    return out
+
+
+def _play(cfg, runs, truths, actions, q, seeds, objects):
     """Scalar perception of the chosen runs: per step (fixated, states, beliefs, losses)."""
     out = []
     for b in runs:
@@ -41,26 +50,30 @@ def _play(cfg, runs, truths, actions, q, seeds):
         steps = []
         for t in range(len(truths)):
             ps = p.step({m: q[b, i] for i, m in enumerate(MODULES) if m in ACTIVE[b]},
-                        truth={m: truths[t, b, i] for i, m in enumerate(MODULES)})
+                        truth=_truth_dict(truths, objects, t, b))
             steps.append((ps.fixated, p.states(), p.beliefs(), ps.losses,
-                          None if ps.measurement is None else ps.measurement.value))
+                          None if ps.measurement is None else ps.measurement.value,
+                          ps.searched, ps.outcome,
+                          getattr(p, "identity", lambda: {})()))
             p.predict_motion(math.radians(ACTIONS_DEG[actions[t, b]]), 0.39)
         out.append(steps)
     return out
 
 
-def _play_batch(cfg, runs, truths, actions, q, seeds):
+def _play_batch(cfg, runs, truths, actions, q, seeds, objects):
     batch = PerceptionBatch(cfg, [np.random.default_rng(seeds[b]) for b in runs])
     batch.reset(np.array([[m in ACTIVE[b] for m in MODULES] for b in runs]), truths[0, runs])
     out = [[] for _ in runs]
     for t in range(len(truths)):
-        step = batch.step(q[runs], truth=truths[t, runs])
+        step = batch.step(q[runs], truth=truths[t, runs], objects=[objects[t][b] for b in runs])
         states = batch.states()
         for k, b in enumerate(runs):
             rec = step.record(k)
             out[k].append((rec.fixated, {m: int(states[k, i]) for i, m in enumerate(MODULES)
                                          if m in ACTIVE[b]}, batch.beliefs(k), rec.losses,
-                           None if rec.measurement is None else rec.measurement.value))
+                           None if rec.measurement is None else rec.measurement.value,
+                           rec.searched, rec.outcome,
+                           batch.identity(k) if cfg.mode != "truth" else {}))
         batch.predict_motion(np.radians(np.asarray(ACTIONS_DEG)[actions[t, runs]]), 0.39)
     return out
 
@@ -68,9 +81,10 @@ def _play_batch(cfg, runs, truths, actions, q, seeds):
 def _assert_same(a, b):
     for sa, sb in zip(a, b):
         assert sa[0] == sb[0] and sa[1] == sb[1] and sa[3] == sb[3]
+        assert sa[5:] == sb[5:]   # searched, outcome, identity hazard p_other
         assert (sa[4] is None) == (sb[4] is None)
         if sa[4] is not None:
-            assert np.array_equal(sa[4], sb[4])
+            assert np.array_equal(sa[4], sb[4], equal_nan=True)
         for m in sa[2]:
             assert np.array_equal(sa[2][m][0], sb[2][m][0]) and np.array_equal(sa[2][m][1], sb[2][m][1])
 
@@ -80,13 +94,14 @@ def _assert_same(a, b):
     ("privileged", "round-robin", "samples"), ("privileged", "random", "samples"),
     ("truth", "uncertainty", "samples")])
 def test_batch_equals_scalar_perception_bit_for_bit(mode, gaze, expectation):
-    cfg = PerceptionConfig(mode=mode, gaze=gaze, expectation=expectation, noise=1.5)
-    truths, actions = _truths(120)
+    cfg = PerceptionConfig(mode=mode, gaze=gaze, expectation=expectation, noise=1.5,
+                           growth=1.7)
+    truths, actions, objects = _truths(120)
     q = np.random.default_rng(1).uniform(0, 10, (len(ACTIVE), 3, 441, 5))
     seeds = [100 + b for b in range(len(ACTIVE))]
     runs = list(range(len(ACTIVE)))
-    scalar = _play(cfg, runs, truths, actions, q, seeds)
-    batch = _play_batch(cfg, runs, truths, actions, q, seeds)
+    scalar = _play(cfg, runs, truths, actions, q, seeds, objects)
+    batch = _play_batch(cfg, runs, truths, actions, q, seeds, objects)
     for a, b in zip(scalar, batch):
         _assert_same(a, b)
     if mode == "privileged":
@@ -94,15 +109,19 @@ def test_batch_equals_scalar_perception_bit_for_bit(mode, gaze, expectation):
         assert fixated == set(MODULES)
         reacquired = sum(s[0] == "litter" for run in batch for s in run)
         assert reacquired > 10
+        # the foveal mechanism is exercised: searches, every outcome, identity hazards
+        assert {s[6] for run in batch for s in run} >= {"acquired", "fused", "missed"}
+        assert sum(s[5] for run in batch for s in run) > 10
+        assert len({p for run in batch for s in run for p in s[7].values()}) > 50
 
 
 def test_a_run_does_not_depend_on_its_batch():
     cfg = PerceptionConfig(mode="privileged")
-    truths, actions = _truths(60, seed=3)
+    truths, actions, objects = _truths(60, seed=3)
     q = np.random.default_rng(2).uniform(0, 10, (len(ACTIVE), 3, 441, 5))
     seeds = [7 * b for b in range(len(ACTIVE))]
-    together = _play_batch(cfg, list(range(len(ACTIVE))), truths, actions, q, seeds)
-    alone = _play_batch(cfg, [3], truths, actions, q, seeds)
+    together = _play_batch(cfg, list(range(len(ACTIVE))), truths, actions, q, seeds, objects)
+    alone = _play_batch(cfg, [3], truths, actions, q, seeds, objects)
     _assert_same(together[3], alone[0])
 
 

@@ -26,7 +26,7 @@ def _walk(rng, n_steps):
 
 
 def test_object_covariance_grows_without_measurements():
-    tr = ObjectTracker()
+    tr = ObjectTracker(TrackerConfig(field_deg=180.0))  # random turns: keep it in the field
     tr.reset(np.array([8.0, 1.0]), np.eye(2) * 0.01)
     traces, dets = [np.trace(tr.cov)], [np.linalg.det(tr.cov)]
     for turn, fwd in _walk(np.random.default_rng(0), 12):

@@ -121,10 +121,14 @@ def test_other_reward_values_are_learned(tmp_path):
     take the configured order (obstacle > litter > walkway, unlike the defaults' litter >
     obstacle > walkway), and the litter and obstacle estimates close at least half of
     their initial gap to the configured value. (The walkway split converges slowest: it
-    is paid on nearly the same steps as the obstacle module.)"""
+    is paid on nearly the same steps as the obstacle module.) Noiseless truth states over
+    the full circle (field 180): with issue 13's defaults — the paper's 50 deg field,
+    foveal privileged perception — 120 short episodes no longer suffice for litter
+    (error 0.50 vs 0.46 initial on truth states, 0.52 privileged)."""
     from modules.agent import mean_estimate_on_paid
     rewards = {"litter": 1.0, "obstacle": 2.0, "walkway": 0.3}
-    s = train(TrainConfig(episodes=120, episode_steps=100, perception="privileged", seed=1,
+    s = train(TrainConfig(episodes=120, episode_steps=100, perception="truth", seed=1,
+                          object_field_deg=180.0,
                           learner="variance", record_every=0, checkpoint_every=1000,
                           rewards="litter=1,obstacle=2,walkway=0.3"),
               tmp_path, show_progress=False)

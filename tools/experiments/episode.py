@@ -281,7 +281,8 @@ class EpisodeRunner:
         pose = world.pose()
         renders = perception.renders
         q = policy if getattr(perception, "takes_policy", False) else policy.q_batch()
-        ps = perception.step(q, truth=None if renders else world.truth(),
+        objects = world.objects() if getattr(perception, "mode", None) == "privileged" else None
+        ps = perception.step(q, truth=None if renders else world.truth(), objects=objects,
                              render_fn=world.render_fn if renders else None, pose_world=pose)
         states = perception.states()
         return ps, states, policy.act(states, rngs), pose

@@ -64,9 +64,9 @@ class TrainConfig(AgentConfig):
     """softmax over summed Q (Eq. 9), or uniformly random headings (a baseline; still learns)"""
     seed: int = 0
     """seed of the whole run (scenes, activation, noise, initial tables)"""
-    object_field_deg: float = 180.0
+    object_field_deg: float = 50.0
     """privileged/truth perception: the nearest litter / obstacle is sought among objects
-    at most this many degrees off the heading (180 = all; 90 = ahead only, as a camera sees)"""
+    at most this many degrees off the heading (50 = the paper's state; 180 = all)"""
     scene: str = "default"
     """scene preset name or TOML path (default = the paper's sidewalk)"""
     checkpoint_every: int = 5

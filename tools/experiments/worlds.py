@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from modules.constants import MODULES, TRUTH_KEYS
+from modules.constants import MODULES, OBJECT_TRUTH_KEYS, TRUTH_KEYS
 from scenes.kinematic import StepOutcome
 
 
@@ -43,6 +43,9 @@ class KinematicWorld:
 
     def truth(self) -> np.ndarray:
         return self.walkway.truth()
+
+    def objects(self) -> list:
+        return self.walkway.objects()
 
     def step(self, actions) -> StepOutcome:
         return self.walkway.step(actions)
@@ -120,6 +123,9 @@ class RenderedWorld:
 
     def truth(self) -> np.ndarray:
         return self.walkway.truth()
+
+    def objects(self) -> list:
+        return self.walkway.objects()
 
     def step(self, actions) -> StepOutcome:
         out = self.walkway.step(actions)
@@ -210,6 +216,17 @@ class MujocoWorld:
         gt = self.task.ground_truth(self.env.physics)
         return np.array([[np.asarray(gt[TRUTH_KEYS[m]], float) for m in MODULES]])
 
+    def objects(self) -> list:
+        """[(litter (k, 2), obstacle (k, 2))]: every present object's egocentric (distance_m,
+        angle_rad) (``scenes.layout.egocentric_objects``; privileged foveal measurements)."""
+        from scenes.layout import egocentric_objects  # noqa: PLC0415
+
+        physics, task = self.env.physics, self.task
+        layout, avatar = task.arena.layout, task.avatar
+        pose = (avatar.xy(physics), avatar.heading_rad(physics))
+        return [(egocentric_objects(*pose, layout.litter_xy, task.litter_present),
+                 egocentric_objects(*pose, layout.obstacle_xy))]
+
     def step(self, actions) -> StepOutcome:
         timestep = self.env.step(np.int64(np.asarray(actions).reshape(())))
         task, layout = self.task, self.task.arena.layout
@@ -268,16 +285,21 @@ class PerceptionList:
     def __init__(self, models) -> None:
         self.models = list(models)
         self.renders = self.models[0].renders
+        self.mode = self.models[0].mode
 
     def reset(self, active, truth: np.ndarray) -> None:
         for model, on, tr in zip(self.models, active, truth):
             names = [m for m, a in zip(MODULES, on) if a]
             model.reset(names, {m: tr[MODULES.index(m)] for m in names})
 
-    def step(self, policy, *, truth, render_fn=None, pose_world=None) -> _ListStep:
+    def step(self, policy, *, truth, objects=None, render_fn=None, pose_world=None) -> _ListStep:
+        """objects: per run (litter, obstacle) polar arrays, given to the scalar models as
+        ``truth[OBJECT_TRUTH_KEYS[m]]`` (privileged foveal measurements)."""
         steps = []
         for b, model in enumerate(self.models):
             tr = None if truth is None else {m: truth[b, i] for i, m in enumerate(MODULES)}
+            if tr is not None and objects is not None:
+                tr.update({OBJECT_TRUTH_KEYS[m]: objects[b][i] for i, m in enumerate(MODULES[:2])})
             pose = None if pose_world is None else (pose_world[0][b], float(pose_world[1][b]))
             steps.append(model.step(policy.q_tables(b), truth=tr, render_fn=render_fn,
                                     pose_world=pose))
