@@ -392,6 +392,18 @@ CASES: list[tuple[str, list[str], str]] = [
                                      "{out}"], "schedulers="),
     ("eval-gaze noise -1", ["eval-gaze", "--noise", "-1", "--out", "{out}"], "noise="),
     ("eval-gaze noise nan", ["eval-gaze", "--noise", "nan", "--out", "{out}"], "noise="),
+    ("eval-gaze growth -1", ["eval-gaze", "--growth", "-1", "--out", "{out}"], "growth="),
+    ("eval-gaze growth inf", ["eval-gaze", "--growth", "1,inf", "--out", "{out}"], "growth="),
+    ("eval-gaze growth repeat", ["eval-gaze", "--growth", "1,1", "--out", "{out}"], "growth="),
+    ("eval-gaze noise and growth swept", ["eval-gaze", "--noise", "0.5,1", "--growth", "1,2",
+                                          "--out", "{out}"], "sweep one"),
+    ("eval-gaze policies repeat", ["eval-gaze", "--policies", f"{P % 'good'},{P % 'good'}",
+                                   "--out", "{out}"], "distinct"),
+    ("eval-gaze policies one missing", ["eval-gaze", "--policies",
+                                        f"{P % 'good'},{P % 'absent'}", "--out", "{out}"],
+     "checkpoint.npz"),
+    ("eval-gaze policy and policies", ["eval-gaze", "--policy", P % "good", "--policies",
+                                       P % "good", "--out", "{out}"], "not allowed"),
     ("eval-gaze seeds -1", ["eval-gaze", "--seeds", "-1", "--out", "{out}"], "seeds="),
     ("eval-gaze seeds repeat", ["eval-gaze", "--seeds", "0,0", "--out", "{out}"], "seeds="),
     ("eval-gaze episodes 0", ["eval-gaze", "--episodes", "0", "--out", "{out}"], "episodes"),
@@ -674,6 +686,8 @@ def _snapshot(root: Path) -> dict:
 def _expand(argv, paths, out):
     def one(arg):
         if arg.startswith("{") and "}" in arg:
+            if "},{" in arg:   # a list of fixtures, e.g. --policies RUN,RUN
+                return ",".join(one(a) for a in arg.split(","))
             key, rest = arg[1:].split("}", 1)
             return str(out if key == "out" else paths[key]) + rest
         return arg

@@ -8,10 +8,10 @@ import pytest
 from tools.cli.main import main
 
 
-def _policy(tmp_path):
-    d = tmp_path / "policy"
+def _policy(tmp_path, name="policy", seed=0):
+    d = tmp_path / name
     d.mkdir()
-    q = np.random.default_rng(0).uniform(0, 1, (3, 441, 5))
+    q = np.random.default_rng(seed).uniform(0, 1, (3, 441, 5))
     np.savez(d / "checkpoint.npz", q=q)
     return d
 
@@ -19,42 +19,59 @@ def _policy(tmp_path):
 @pytest.mark.render
 def test_eval_gaze_tiny_run(tmp_path, capsys):
     out = tmp_path / "eval"
-    status = main(["eval-gaze", "--policy", str(_policy(tmp_path)), "--episodes", "1",
-                   "--seeds", "0,1", "--noise", "0,2", "--episode-steps", "12",
+    runs = [_policy(tmp_path, "a", 0), _policy(tmp_path, "b", 1)]
+    status = main(["eval-gaze", "--policies", ",".join(map(str, runs)), "--episodes", "1",
+                   "--seeds", "0,1", "--growth", "0,2", "--episode-steps", "12",
                    "--fixation-frames", "4", "--out", str(out)])
     assert status == 0
-    printed = capsys.readouterr().out
-    assert "reward per step" in printed and f"walter replay {out}  " in printed
-    res = json.loads((out / "gaze.json").read_text())["results"]
+    text = capsys.readouterr().out
+    assert "reward per step" in text and "pooled over all policies" in text
+    assert f"walter replay {out}  " in text
+    summary = json.loads((out / "gaze.json").read_text())
+    assert summary["swept"] == "growth" and summary["levels"] == ["0", "2"]
+    assert summary["policies"] == [str(r) for r in runs]
+    res = summary["results"]
     assert set(res) == {"0", "2"}
-    for block in res.values():
+    for level, block in res.items():
         assert set(block) == {"uncertainty", "round-robin", "random"}
         for sched, entry in block.items():
             for k in ("reward_per_step", "litter_per_episode", "obstacle_hits_per_episode",
                       "on_walkway_fraction"):
                 assert set(entry[k]) == {"mean", "ci95"} and np.isfinite(entry[k]["mean"])
-            assert entry["n_episodes"] == 2
+            assert entry["n_episodes"] == 4  # 2 policies x 2 seeds x 1 episode, pooled
             assert sum(entry["fixation_share"].values()) == pytest.approx(1.0)
+            for run in summary["per_policy"]:
+                assert summary["per_policy"][run][level][sched]["n_episodes"] == 2
         # 12 steps over 3 modules in turn: exactly a third each
         assert block["round-robin"]["fixation_share"] == pytest.approx(
             {"litter": 1 / 3, "obstacle": 1 / 3, "walkway": 1 / 3})
-        assert "uncertainty_minus_this_reward_per_step" in block["random"]
+        # the pooled paired difference is the mean over both policies' pairs
+        eps = summary["episodes"][level]
+        diffs = [u["reward_per_step"] - r["reward_per_step"]
+                 for u, r in zip(eps["uncertainty"], eps["random"])]
+        assert block["random"]["uncertainty_minus_this_reward_per_step"]["mean"] == pytest.approx(
+            np.mean(diffs))
+        per = [summary["per_policy"][run][level]["random"]["uncertainty_minus_this_reward_per_step"]
+               ["mean"] for run in summary["policies"]]
+        assert np.mean(per) == pytest.approx(np.mean(diffs))
     for name in ("fig3b.png", "fixations.png"):
         img = cv2.imread(str(out / name))
         assert img is not None and img.std() > 10
     sheet = cv2.imread(str(out / "fixations.png"))
     assert sheet.shape[1] == 4 * 256  # four 2x-scaled 128-px views per row
     from tools.recording.read import read_rrd
-    episodes = json.loads((out / "gaze.json").read_text())["episodes"]
+    episodes = summary["episodes"]
     rec = read_rrd(out / "run.rrd")
-    x, y = rec.scalars("gaze/noise_2/random/reward_per_step", timeline="episode")
-    assert len(x) == 2
+    x, y = rec.scalars("gaze/growth_2/random/reward_per_step", timeline="episode")
+    assert len(x) == 4
     np.testing.assert_allclose(y, [e["reward_per_step"] for e in episodes["2"]["random"]])
 
 
 @pytest.mark.parametrize("argv, needle", [
     (["--schedulers", "uncertainty,fovea"], "schedulers="),
     (["--noise", "-1"], "noise="),
+    (["--noise", "0,1", "--growth", "1,2"], "sweep one of them"),
+    (["--policies", "/nonexistent/a,/nonexistent/b"], "no checkpoint.npz"),
     (["--policy", "/nonexistent/run"], "no checkpoint.npz"),
 ])
 def test_eval_gaze_bad_input_is_one_line_and_writes_nothing(tmp_path, capsys, argv, needle):
@@ -70,9 +87,10 @@ def test_eval_gaze_bad_input_is_one_line_and_writes_nothing(tmp_path, capsys, ar
 def test_eval_gaze_trains_a_policy_without_one(tmp_path):
     out = tmp_path / "eval"
     assert main(["eval-gaze", "--train-episodes", "1", "--episodes", "1", "--seeds", "0",
-                 "--noise", "1", "--episode-steps", "9", "--schedulers", "uncertainty,random",
+                 "--noise", "0.5,1", "--growth", "1", "--episode-steps", "9", "--schedulers", "uncertainty,random",
                  "--expectation", "mean", "--fixation-frames", "4", "--out", str(out)]) == 0
     summary = json.loads((out / "gaze.json").read_text())
     assert summary["policy"] == str(out / "policy")
     assert (out / "policy" / "checkpoint.npz").is_file()
+    assert summary["swept"] == "noise" and set(summary["results"]) == {"0.5", "1"}
     assert set(summary["results"]["1"]) == {"uncertainty", "random"}

@@ -6,16 +6,22 @@ from tools.cli.args import add_dataclass_args, dataclass_from_args
 from tools.cli.hints import command, next_commands
 from tools.experiments.eval_gaze import DEFAULT_OUT, EvalGazeConfig
 
+
 def register(sub) -> None:
     parser = sub.add_parser(
         "eval-gaze", help="compare uncertainty / round-robin / random gaze (paper Fig. 3B)",
         description="Runs the gaze schedulers on the same scenes with the same fixed module "
-                    "Q tables over seeds, episodes and noise levels; writes gaze.json, "
+                    "Q tables of one or several trained policies, over seeds, episodes and "
+                    "the levels of the swept knob (--growth, or --noise); writes gaze.json, "
                     "fig3b.png and fixations.png into --out.")
     add_dataclass_args(parser, EvalGazeConfig)
-    parser.add_argument("--policy", metavar="RUN_DIR", default=None,
-                        help="a walter train run folder whose checkpoint.npz holds the Q tables "
-                             "(default: train one with oracle credit first, in OUT/policy)")
+    group = parser.add_mutually_exclusive_group()
+    group.add_argument("--policies", metavar="RUN,RUN,...", default=None,
+                       help="walter train run folders whose checkpoint.npz hold the Q tables, "
+                            "each evaluated on the same scenes; results are pooled and per run "
+                            "(default: train one with oracle credit first, in OUT/policy)")
+    group.add_argument("--policy", metavar="RUN_DIR", default=None,
+                       help="one walter train run folder (= --policies RUN_DIR)")
     parser.add_argument("--out", default=DEFAULT_OUT, help=f"output folder (default: {DEFAULT_OUT})")
     parser.add_argument("--force", action="store_true",
                         help="replace the outputs in a non-empty --out (refused without it)")
@@ -23,7 +29,7 @@ def register(sub) -> None:
 
 
 OUTPUTS = ("gaze.json", "fig3b.png", "fixations.png", "run.rrd")
-"""What eval-gaze writes into --out (and, without --policy, the trained policy/ run)."""
+"""What eval-gaze writes into --out (and, without --policies, the trained policy/ run)."""
 
 
 def run(args) -> int:
@@ -31,31 +37,48 @@ def run(args) -> int:
     from scenes.spec import load_spec  # noqa: PLC0415
     from tools.experiments import gl  # noqa: PLC0415
     from tools.experiments import io as wio  # noqa: PLC0415
-    from tools.experiments.eval_gaze import evaluate, load_policy  # noqa: PLC0415
+    from tools.experiments.eval_gaze import evaluate, load_policies  # noqa: PLC0415
 
-    q = load_policy(args.policy) if args.policy is not None else None
+    runs = args.policies.split(",") if args.policies else ([args.policy] if args.policy else None)
+    policies = load_policies(runs) if runs else None
     wio.check_new_run_dir(args.out, force=args.force)
     gl.require_rendering()   # fixations.png is always rendered
     from scenes.appearance import vision_config  # noqa: PLC0415
 
     vision_config(load_spec(cfg.scene))  # fixations.png runs the visual routines
-    outputs = OUTPUTS + (("policy",) if args.policy is None else ())
+    outputs = OUTPUTS + (("policy",) if runs is None else ())
     with wio.open_run_dir(args.out, force=args.force, outputs=outputs) as run_dir:
-        summary = evaluate(cfg, run_dir.path, q=q, policy=args.policy)
+        summary = evaluate(cfg, run_dir.path, policies=policies)
     print(format_table(summary))
     print(f"wrote {run_dir.path}/: gaze.json fig3b.png fixations.png run.rrd")
     print(next_commands([(command("replay", run_dir.path), "per-episode rewards in the Rerun viewer")]))
     return 0
 
 
+def _row(label: str, block: dict, scheds: list[str]) -> str:
+    cells = [f"{block[s]['reward_per_step']['mean']:.4f} ± {block[s]['reward_per_step']['ci95']:.4f}"
+             for s in scheds]
+    diffs = [f"{block[s]['uncertainty_minus_this_reward_per_step']['mean']:+.4f} ± "
+             f"{block[s]['uncertainty_minus_this_reward_per_step']['ci95']:.4f}"
+             for s in scheds if "uncertainty_minus_this_reward_per_step" in block[s]]
+    return f"{label:>8}  " + "  ".join(f"{c:>17}" for c in cells + diffs)
+
 
 def format_table(summary: dict) -> str:
-    """Reward per step (mean ± ci95) per noise level and scheduler."""
+    """Reward per step (mean ± ci95) and the paired differences U − x per level and
+    scheduler, pooled and (with several policies) per policy."""
     res = summary["results"]
     scheds = list(next(iter(res.values())))
-    lines = ["reward per step (mean ± 95% CI)", f"{'noise':>6}  " + "  ".join(f"{s:>17}" for s in scheds)]
-    for noise, block in res.items():
-        cells = [f"{block[s]['reward_per_step']['mean']:.4f} ± {block[s]['reward_per_step']['ci95']:.4f}"
-                 for s in scheds]
-        lines.append(f"{noise:>6}  " + "  ".join(f"{c:>17}" for c in cells))
+    others = [s for s in scheds if s != "uncertainty"] if "uncertainty" in scheds else []
+    head = f"{summary['swept']:>8}  " + "  ".join(
+        f"{s:>17}" for s in scheds + [f"U - {o}" for o in others])
+    lines = ["reward per step (mean ± 95% CI; U - x = paired difference on the same scenes)"]
+    blocks = [("pooled over all policies" if len(summary["policies"]) > 1 else None, res)]
+    if len(summary["policies"]) > 1:
+        blocks += [(name, summary["per_policy"][name]) for name in summary["policies"]]
+    for title, table in blocks:
+        if title:
+            lines.append(title)
+        lines.append(head)
+        lines += [_row(level, block, scheds) for level, block in table.items()]
     return "\n".join(lines)

@@ -1,12 +1,19 @@
 """Uncertainty vs round-robin vs random gaze (paper Fig. 3B), run by ``walter eval-gaze``.
 
 The three schedulers run on the same scenes (episode e of seed s replays the same
-layout and the same random streams for every scheduler and noise level) with the same
-fixed module Q tables (``--policy RUN_DIR``: its checkpoint.npz; otherwise trained
-first in DIR/policy with oracle credit on noiseless ground truth). All three modules
-are active; the policy acts by softmax (Eq. 9) at ``--tau`` and does not learn.
-Outputs: DIR/gaze.json (summaries, and per-episode metrics in "episodes" ordered by
-seed, then episode), DIR/fig3b.png, DIR/fixations.png, DIR/run.rrd.
+layout and the same random streams for every scheduler, level and policy) with fixed
+module Q tables: one or several independently trained policies (``--policies RUN,...``:
+each run's checkpoint.npz; otherwise one trained first in DIR/policy with oracle credit
+on noiseless ground truth). All three modules are active; the policy acts by softmax
+(Eq. 9) at ``--tau`` and does not learn. One perception knob is swept: the growth of
+unattended uncertainty (``--growth LIST``, the default) or the foveal measurement noise
+(``--noise LIST``); the other takes its single value.
+Outputs: DIR/gaze.json — ``swept``, ``levels``, ``policies``; ``results[level][scheduler]``
+pooled over all policies, ``per_policy[run][level][scheduler]`` each one (metrics
+{mean, ci95}, fixation_share, and the paired differences of reward per step
+``uncertainty_minus_this_reward_per_step`` over the same (policy, scene) pairs);
+per-episode metrics in ``episodes[level][scheduler]`` ordered by policy, seed, episode —,
+DIR/fig3b.png, DIR/fixations.png, DIR/run.rrd.
 """
 from __future__ import annotations
 
@@ -38,12 +45,16 @@ DEFAULT_OUT = "runs/eval_gaze"
 class EvalGazeConfig:
     """Options of ``walter eval-gaze``."""
     episodes: int = 10
-    """evaluation episodes per seed (each scheduler and noise level plays the same ones)"""
+    """evaluation episodes per seed (each scheduler, level and policy plays the same ones)"""
     seeds: tuple[int, ...] = (0, 1, 2)
     """seeds; episode e of seed s is one scene + random streams shared by all schedulers"""
-    noise: tuple[float, ...] = (0.5, 1.0, 2.0, 4.0)
-    """perception noise levels: multiply the measurement noise (privileged) and the
-    efference-copy error (both modes) of modules.perception.core.PerceptionConfig"""
+    growth: tuple[float, ...] = (0.5, 1.0, 2.0, 4.0)
+    """growth levels of unattended uncertainty: multiply the efference-copy error (turn,
+    stride, sideways step) that makes unfixated beliefs drift
+    (modules.perception.core.PerceptionConfig.growth; 1 = the default)"""
+    noise: tuple[float, ...] = (1.0,)
+    """foveal measurement noise levels: multiply the privileged measurement s.d.s
+    (PerceptionConfig.noise); give several to sweep noise instead of growth"""
     perception: Literal["privileged", "rendered"] = "privileged"
     """privileged: noisy ground truth (fast); rendered: egocentric images + visual routines"""
     schedulers: tuple[str, ...] = GAZE_NAMES
@@ -69,8 +80,13 @@ class EvalGazeConfig:
                 raise UserError(f"{f}={getattr(self, f)!r}: must be an integer >= 1")
         if not self.seeds or len(set(self.seeds)) != len(self.seeds) or min(self.seeds) < 0:
             raise UserError(f"seeds={self.seeds!r}: must be distinct integers >= 0")
-        if not self.noise or not all(math.isfinite(n) and n >= 0 for n in self.noise):
-            raise UserError(f"noise={self.noise!r}: must be finite numbers >= 0")
+        for f in ("noise", "growth"):
+            v = getattr(self, f)
+            if not v or len(set(v)) != len(v) or not all(math.isfinite(n) and n >= 0 for n in v):
+                raise UserError(f"{f}={v!r}: must be distinct finite numbers >= 0")
+        if len(self.noise) > 1 and len(self.growth) > 1:
+            raise UserError(f"noise={self.noise!r}, growth={self.growth!r}: sweep one of them "
+                            "(give the other a single value, e.g. --growth 1)")
         bad = [s for s in self.schedulers if s not in GAZE_NAMES]
         if bad or not self.schedulers or len(set(self.schedulers)) != len(self.schedulers):
             raise UserError(f"schedulers={self.schedulers!r}: must be distinct names from "
@@ -88,12 +104,35 @@ class EvalGazeConfig:
         if max(self.seeds) > 2**32 - 1:
             raise UserError(f"seeds={self.seeds!r}: must be < 2**32")
 
+    @property
+    def swept(self) -> str:
+        """The swept knob: noise when several noise levels are given, else growth."""
+        return "noise" if len(self.noise) > 1 else "growth"
+
+    def levels(self) -> list[tuple[str, float, float]]:
+        """[(label, noise, growth)] of the swept knob's levels (label: the level as %g)."""
+        if self.swept == "noise":
+            return [(f"{n:g}", n, self.growth[0]) for n in self.noise]
+        return [(f"{g:g}", self.noise[0], g) for g in self.growth]
+
 
 def load_policy(run_dir) -> np.ndarray:
     """Q tables (3, 441, 5) of modules (litter, obstacle, walkway) from RUN_DIR/checkpoint.npz."""
     path = Path(run_dir) / "checkpoint.npz"
     if not path.is_file():
         raise UserError(f"--policy {str(run_dir)!r}: no checkpoint.npz in it (a walter train run)")
+    return _load_q(path)
+
+
+def load_policies(run_dirs) -> dict[str, np.ndarray]:
+    """{run dir: Q tables (3, 441, 5)} of several train runs (distinct folders)."""
+    run_dirs = [str(r) for r in run_dirs]
+    if not run_dirs or len(set(run_dirs)) != len(run_dirs):
+        raise UserError(f"--policies {','.join(run_dirs)!r}: must be distinct run folders")
+    return {r: load_policy(r) for r in run_dirs}
+
+
+def _load_q(path: Path) -> np.ndarray:
     try:
         with np.load(path, allow_pickle=False) as data:
             q = np.array(data["q"], float)
@@ -152,30 +191,35 @@ class GazeEvaluator:
     def __init__(self, cfg: EvalGazeConfig, q: np.ndarray):
         from scenes.task import TaskConfig  # noqa: PLC0415
 
-        self.cfg, self.policy = cfg, FixedPolicy(q, cfg.tau)
+        self.cfg = cfg
+        self.use(q)
         self.runner = EpisodeRunner(cfg.scene, TaskConfig(episode_steps=cfg.episode_steps))
+
+    def use(self, q: np.ndarray) -> None:
+        """Evaluate the Q tables q (3, 441, 5) from now on."""
+        self.policy = FixedPolicy(q, self.cfg.tau)
 
     def close(self) -> None:
         self.runner.close()
 
-    def setup(self, seed: int, episode: int, gaze: str, noise: float, *, mode: str,
-              n_steps: int | None = None) -> EpisodeSetup:
-        """Episode e of seed s: the same scene and random streams for every scheduler and
-        noise level (``SeedSequence([s, e, 7]).spawn(3)`` = env, perception, actions)."""
+    def setup(self, seed: int, episode: int, gaze: str, noise: float, growth: float = 1.0, *,
+              mode: str, n_steps: int | None = None) -> EpisodeSetup:
+        """Episode e of seed s: the same scene and random streams for every scheduler,
+        level and policy (``SeedSequence([s, e, 7]).spawn(3)`` = env, perception, actions)."""
         env_ss, perc_ss, act_ss = np.random.SeedSequence([seed, episode, 7]).spawn(3)
-        pcfg = PerceptionConfig(mode=mode, gaze=gaze, noise=noise, n_samples=self.cfg.n_samples,
-                                expectation=self.cfg.expectation)
+        pcfg = PerceptionConfig(mode=mode, gaze=gaze, noise=noise, growth=growth,
+                                n_samples=self.cfg.n_samples, expectation=self.cfg.expectation)
         return EpisodeSetup(episode=episode, active=MODULES, env_seed=env_ss.generate_state(4),
                             perception=pcfg, perception_rng=np.random.default_rng(perc_ss),
                             policy_rng=np.random.default_rng(act_ss), steps=n_steps)
 
-    def episode(self, seed: int, episode: int, gaze: str, noise: float, *, mode: str,
-                n_steps: int | None = None, on_step=None) -> dict:
+    def episode(self, seed: int, episode: int, gaze: str, noise: float, growth: float = 1.0, *,
+                mode: str, n_steps: int | None = None, on_step=None) -> dict:
         """Play one episode; returns its metrics and fixation counts."""
         self.runner.on_step = on_step
         try:
-            row = self.runner.run_episode(self.setup(seed, episode, gaze, noise, mode=mode,
-                                                     n_steps=n_steps), self.policy)
+            row = self.runner.run_episode(self.setup(seed, episode, gaze, noise, growth,
+                                                     mode=mode, n_steps=n_steps), self.policy)
         finally:
             self.runner.on_step = None
         steps = n_steps or self.cfg.episode_steps
@@ -188,50 +232,72 @@ class GazeEvaluator:
                 "steps": steps}
 
 
+def _block(rows: dict, cfg: EvalGazeConfig, label: str) -> dict:
+    """{scheduler: metrics {mean, ci95}, fixation_share, n_episodes, paired differences}
+    of the episodes rows[(label, scheduler)] (the same scenes, in the same order)."""
+    block = {}
+    for g in cfg.schedulers:
+        eps = rows[(label, g)]
+        entry = {k: mean_ci95([e[k] for e in eps]) for k in METRICS}
+        total = sum(e["steps"] for e in eps)
+        entry["fixation_share"] = {m: sum(e["fixations"][m] for e in eps) / total for m in MODULES}
+        entry["n_episodes"] = len(eps)
+        if "uncertainty" in cfg.schedulers and g != "uncertainty":
+            base = rows[(label, "uncertainty")]
+            entry["uncertainty_minus_this_reward_per_step"] = mean_ci95(
+                [b["reward_per_step"] - e["reward_per_step"] for b, e in zip(base, eps)])
+        block[g] = entry
+    return block
+
+
 def summarise(rows: dict, cfg: EvalGazeConfig) -> dict:
-    """gaze.json 'results': results[noise][scheduler] = metrics {mean, ci95} + fixation_share,
-    and paired differences of reward_per_step against 'uncertainty' (same scenes)."""
-    results = {}
-    for noise in cfg.noise:
-        block = {}
-        for g in cfg.schedulers:
-            eps = rows[(noise, g)]
-            entry = {k: mean_ci95([e[k] for e in eps]) for k in METRICS}
-            total = sum(e["steps"] for e in eps)
-            entry["fixation_share"] = {m: sum(e["fixations"][m] for e in eps) / total for m in MODULES}
-            entry["n_episodes"] = len(eps)
-            if "uncertainty" in cfg.schedulers and g != "uncertainty":
-                base = rows[(noise, "uncertainty")]
-                entry["uncertainty_minus_this_reward_per_step"] = mean_ci95(
-                    [b["reward_per_step"] - e["reward_per_step"] for b, e in zip(base, eps)])
-            block[g] = entry
-        results[f"{noise:g}"] = block
-    return results
+    """results[level][scheduler] over the episodes in rows {(level, scheduler): [episode
+    metrics]}: metrics {mean, ci95} + fixation_share, and paired differences of
+    reward_per_step against 'uncertainty' (same scenes, same policies)."""
+    return {label: _block(rows, cfg, label) for label, _, _ in cfg.levels()}
 
 
 def evaluate(cfg: EvalGazeConfig, out: Path, *, q: np.ndarray | None = None,
-             policy: str | None = None, show_progress: bool = True) -> dict:
-    """Run the comparison and write gaze.json, fig3b.png, fixations.png; returns gaze.json."""
+             policy: str | None = None, policies: dict[str, np.ndarray] | None = None,
+             show_progress: bool = True) -> dict:
+    """Run the comparison and write gaze.json, fig3b.png, fixations.png; returns gaze.json.
+
+    policies: {run name: Q tables (3, 441, 5)}, evaluated on the same scenes; or q (one
+    set, named policy); neither: train one first (``train_policy``).
+    """
     from tools.figures import gaze as gaze_figures  # noqa: PLC0415
 
-    if q is None:
-        q, policy = train_policy(cfg, out), str(out / "policy")
-    ev = GazeEvaluator(cfg, q)
-    rows = {(n, g): [] for n in cfg.noise for g in cfg.schedulers}
-    total = len(rows) * len(cfg.seeds) * cfg.episodes
+    if policies is None:
+        if q is None:
+            q, policy = train_policy(cfg, out), str(out / "policy")
+        policies = {policy or "policy": q}
+    levels = cfg.levels()
+    ev = GazeEvaluator(cfg, next(iter(policies.values())))
+    rows = {name: {(lab, g): [] for lab, _, _ in levels for g in cfg.schedulers}
+            for name in policies}
+    total = len(policies) * len(levels) * len(cfg.schedulers) * len(cfg.seeds) * cfg.episodes
     try:
         with tqdm(total=total, desc="eval-gaze", unit="ep", disable=not show_progress,
                   file=sys.stderr, dynamic_ncols=True) as bar:
-            for seed in cfg.seeds:
-                for e in range(cfg.episodes):
-                    for noise in cfg.noise:
-                        for g in cfg.schedulers:
-                            rows[(noise, g)].append(ev.episode(seed, e, g, noise, mode=cfg.perception))
-                            bar.update(1)
-        summary = {"config": dataclasses.asdict(cfg), "policy": policy,
-                   "results": summarise(rows, cfg),
-                   "episodes": {f"{n:g}": {g: [{k: e[k] for k in METRICS} for e in rows[(n, g)]]
-                                           for g in cfg.schedulers} for n in cfg.noise}}
+            for name, q_run in policies.items():
+                ev.use(q_run)
+                for seed in cfg.seeds:
+                    for e in range(cfg.episodes):
+                        for lab, noise, growth in levels:
+                            for g in cfg.schedulers:
+                                rows[name][(lab, g)].append(
+                                    ev.episode(seed, e, g, noise, growth, mode=cfg.perception))
+                                bar.update(1)
+        pooled = {k: [e for name in policies for e in rows[name][k]]
+                  for k in rows[next(iter(policies))]}
+        summary = {"config": dataclasses.asdict(cfg), "swept": cfg.swept,
+                   "levels": [lab for lab, _, _ in levels], "policies": list(policies),
+                   "policy": policy if len(policies) == 1 else None,
+                   "results": summarise(pooled, cfg),
+                   "per_policy": {name: summarise(rows[name], cfg) for name in policies},
+                   "episodes": {lab: {g: [{"policy": name, **{k: e[k] for k in METRICS}}
+                                          for name in policies for e in rows[name][(lab, g)]]
+                                      for g in cfg.schedulers} for lab, _, _ in levels}}
         wio.write_json(out / "gaze.json", summary)
         gaze_figures.fig3b(summary, out / "fig3b.png")
         gaze_figures.fixation_sheet(ev, cfg, out / "fixations.png")
@@ -242,13 +308,15 @@ def evaluate(cfg: EvalGazeConfig, out: Path, *, q: np.ndarray | None = None,
 
 
 def record(path: Path, summary: dict) -> None:
-    """run.rrd: the config and every episode's metrics per noise level and scheduler,
-    over the index of the (seed, episode) pair (timeline ``episode``)."""
+    """run.rrd: the config and every episode's metrics per level of the swept knob and
+    scheduler (``gaze/{swept}_{level}/{scheduler}/{metric}``), over the index of the
+    (policy, seed, episode) triple (timeline ``episode``)."""
     from tools.recording.sink import RerunSink  # noqa: PLC0415  (rerun only when recording)
 
     with RerunSink(path, application_id="walter_eval_gaze", blueprint=None) as sink:
         sink.log_config(summary["config"])
-        for noise, block in summary["episodes"].items():
+        for level, block in summary["episodes"].items():
             for g, eps in block.items():
-                sink.log_curves(f"gaze/noise_{noise}/{g}", "episode", np.arange(len(eps)),
+                sink.log_curves(f"gaze/{summary['swept']}_{level}/{g}", "episode",
+                                np.arange(len(eps)),
                                 {k: np.array([e[k] for e in eps], float) for k in METRICS})

@@ -19,15 +19,16 @@ zoomed axis, where a bar's length would mislead."""
 
 
 def fig3b(summary: dict, path) -> None:
-    """Noise levels x schedulers with 95% CIs, one panel per metric (see PANELS)."""
+    """Levels of the swept knob x schedulers with 95% CIs, one panel per metric (see
+    PANELS), and the paired differences U - x (pooled bars, per-policy dots)."""
     res = summary["results"]
     noises = list(res)
     scheds = list(res[noises[0]])
-    fig, axes = plt.subplots(1, len(PANELS), figsize=(3.6 * len(PANELS), 3.6),
+    fig, axes = plt.subplots(1, len(PANELS) + 1, figsize=(3.6 * (len(PANELS) + 1), 3.6),
                              layout="constrained")
     width = 0.8 / len(scheds)
     x = np.arange(len(noises))
-    for ax, (key, title, bounds) in zip(axes, PANELS):
+    for ax, (key, title, bounds) in zip(axes[:-1], PANELS):
         for j, s in enumerate(scheds):
             mean = np.array([res[n][s][key]["mean"] for n in noises], float)
             ci = np.array([np.nan if res[n][s][key]["ci95"] is None else res[n][s][key]["ci95"]
@@ -40,40 +41,88 @@ def fig3b(summary: dict, path) -> None:
                 ax.bar(xs, mean, width, yerr=clipped_yerr(mean, ci, *bounds), capsize=3,
                        label=s, color=COLOURS.get(s))
         ax.set_xticks(x, noises)
-        ax.set_xlabel("perception noise level")
+        ax.set_xlabel(XLABEL.get(summary.get("swept"), "level"))
         ax.set_title(title, fontsize=10)
         ax.grid(axis="y", alpha=0.3)
         if bounds is not None:
             ax.set_ylim(bottom=bounds[0])   # bars start at 0
     axes[0].legend(fontsize=8)
+    _paired_panel(axes[-1], summary)
     cfg = summary["config"]
-    fig.suptitle(f"Gaze scheduling (Fig. 3B): {cfg['perception']} perception, "
-                 f"{len(cfg['seeds'])} seeds x {cfg['episodes']} episodes; mean and 95% CI "
-                 "over episodes (cut to the quantity's range)", fontsize=10)
+    n_pol = len(summary.get("policies", [None]))
+    fig.suptitle(f"Gaze scheduling (Fig. 3B): {cfg['perception']} perception, {n_pol} "
+                 f"polic{'y' if n_pol == 1 else 'ies'} x {len(cfg['seeds'])} seeds x "
+                 f"{cfg['episodes']} episodes; mean and 95% CI over episodes (cut to the "
+                 "quantity's range)", fontsize=10)
     save(fig, path)
 
 
-def _tile(t: int, ps, scale: int = 2) -> np.ndarray:
+XLABEL = {"growth": "growth of unattended uncertainty", "noise": "foveal measurement noise"}
+DIFF_KEY = "uncertainty_minus_this_reward_per_step"
+
+
+def _paired_panel(ax, summary: dict) -> None:
+    """Paired differences U - round-robin and U - random of reward per step per level:
+    pooled mean with 95% CI (bars), each policy's mean (dots)."""
+    res = summary["results"]
+    levels = list(res)
+    others = [s for s in res[levels[0]] if DIFF_KEY in res[levels[0]][s]]
+    x = np.arange(len(levels))
+    width = 0.8 / max(len(others), 1)
+    per_policy = summary.get("per_policy", {})
+    for j, s in enumerate(others):
+        dx = x + (j - (len(others) - 1) / 2) * width
+        mean = [res[lv][s][DIFF_KEY]["mean"] for lv in levels]
+        ci = [np.nan_to_num(res[lv][s][DIFF_KEY]["ci95"]) for lv in levels]
+        ax.bar(dx, mean, width, yerr=ci, capsize=3, color=COLOURS.get(s), alpha=0.8,
+               label=f"U - {s}")
+        if len(per_policy) > 1:
+            for block in per_policy.values():
+                ax.plot(dx, [block[lv][s][DIFF_KEY]["mean"] for lv in levels], "k.", ms=4)
+    ax.axhline(0.0, color="k", lw=0.8)
+    ax.set_xticks(x, levels)
+    ax.set_xlabel(XLABEL.get(summary.get("swept"), "level"))
+    ax.set_title("paired difference, reward per step", fontsize=10)
+    ax.grid(axis="y", alpha=0.3)
+    if others:
+        ax.legend(fontsize=8)
+
+
+def _tile(t: int, ps, scale: int = 2, fovea_px: float | None = None) -> np.ndarray:
     """One annotated view: step and fixated module, the routine's estimate (both on dark
-    strips above the image), its detections and the gaze cross (on the image)."""
+    strips above the image), its detections, the gaze cross and the foveal window (on the
+    image)."""
     img = annotate(ps.image, {ps.fixated: ps.measurement}, scale=scale)
     h, w = img.shape[:2]
     top = h - ps.image.shape[0] * scale   # annotate's text strip
-    cv2.drawMarker(img, (w // 2, top + (h - top) // 2), (255, 255, 0), cv2.MARKER_CROSS, 14, 1)
+    centre = (w // 2, top + (h - top) // 2)
+    cv2.drawMarker(img, centre, (255, 255, 0), cv2.MARKER_CROSS, 14, 1)
+    if fovea_px is not None and ps.fixated != "walkway":  # the walkway routine uses the frame
+        cv2.circle(img, centre, int(round(fovea_px * scale)), (255, 255, 0), 1, cv2.LINE_AA)
     bar = np.full((22, w, 3), 30, np.uint8)
     loss = ps.losses.get(ps.fixated)
-    text = f"t={t}  look: {ps.fixated}" + (f"  loss {loss:.2f}" if loss is not None else "")
+    text = (f"t={t} {ps.fixated}{' search' if ps.searched else ''}"
+            + (f" loss {loss:.2f}" if loss is not None else "") + f" {ps.outcome or ''}")
     cv2.putText(bar, text, (4, 15), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (255, 255, 255), 1, cv2.LINE_AA)
     return np.vstack([bar, img])
 
 
 def fixation_sheet(ev, cfg, path, *, columns: int = 4) -> None:
     """Contact sheet of the egocentric views at successive fixations (rendered run,
-    uncertainty gaze, seed cfg.seeds[0], episode 0, the first noise level)."""
+    uncertainty gaze, seed cfg.seeds[0], episode 0, the first level); the circle is the
+    foveal window (PerceptionConfig.fovea_deg) around the line of sight."""
+    from modules.perception import PerceptionConfig  # noqa: PLC0415
+
     gaze = "uncertainty" if "uncertainty" in cfg.schedulers else cfg.schedulers[0]
+    _, noise, growth = cfg.levels()[0]
+    fovea = np.deg2rad(PerceptionConfig().fovea_deg)
     tiles = []
-    ev.episode(cfg.seeds[0], 0, gaze, cfg.noise[0], mode="rendered", n_steps=cfg.fixation_frames,
-               on_step=lambda record: tiles.append(_tile(record.t, record.perception)))
+
+    def add(record) -> None:
+        fx = (record.frame[1] if record.frame else ev.runner.world.ego.intrinsics())["fx"]
+        tiles.append(_tile(record.t, record.perception, fovea_px=fx * np.tan(fovea)))
+    ev.episode(cfg.seeds[0], 0, gaze, noise, growth, mode="rendered",
+               n_steps=cfg.fixation_frames, on_step=add)
     while len(tiles) % columns:
         tiles.append(np.zeros_like(tiles[0]))
     rows = [np.hstack(tiles[i:i + columns]) for i in range(0, len(tiles), columns)]
