@@ -140,3 +140,31 @@ def test_fused_states_equal_modules_discretize_on_edges_and_extremes():
     want_walk = walkway_state(samples[:, 2, 0], samples[:, 2, 1])
     assert np.array_equal(got[0], want_obj) and np.array_equal(got[1], want_obj)
     assert np.array_equal(got[2], want_walk)
+
+
+def test_the_batch_starts_every_episode_lost_and_finds_its_targets_by_looking():
+    """No episode starts from the truth on the fast path either (Done-when): after reset
+    every tracker is its prior whatever the truth, and a module's first measurement is an
+    acquisition."""
+    cfg = PerceptionConfig(mode="privileged")
+    truths, actions, objects = _truths(30, seed=5)
+    batch = PerceptionBatch(cfg, [np.random.default_rng(b) for b in range(len(ACTIVE))])
+    batch.reset(np.array([[m in a for m in MODULES] for a in ACTIVE]), truths[0])
+    t = cfg.tracker_config()
+    prior = {"litter": t.prior_xy_m, "obstacle": t.prior_xy_m, "walkway": (0.0, 0.0)}
+    for b, active in enumerate(ACTIVE):
+        beliefs = batch.beliefs(b)
+        assert set(beliefs) == set(active)
+        for m, (mean, _) in beliefs.items():
+            assert np.array_equal(mean, prior[m])
+        assert all(p > 0.99 for p in batch.identity(b).values())
+    first = {}
+    q = np.random.default_rng(0).uniform(0, 10, (len(ACTIVE), 3, 441, 5))
+    for step in range(len(truths)):
+        rec = batch.step(q, truth=truths[step], objects=objects[step])
+        for b in range(len(ACTIVE)):
+            r = rec.record(b)
+            if r.measurement.seen:
+                first.setdefault((b, r.fixated), r.outcome)
+        batch.predict_motion(np.radians(np.asarray(ACTIONS_DEG)[actions[step]]), 0.39)
+    assert len(first) >= len(ACTIVE) and set(first.values()) == {"acquired"}

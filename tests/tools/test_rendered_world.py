@@ -17,7 +17,8 @@ def _play(cfg, world, episodes):
                            perception="scalar" if world == "mujoco" else "auto",
                            on_step=lambda r: steps.append(
         (r.perception.image.copy(), r.avatar_xy.copy(), r.states, r.action, r.G,
-         r.perception.fixated, r.litter_removed)))
+         r.perception.fixated, r.litter_removed, r.perception.searched, r.perception.outcome,
+        r.perception.target_ground_xyz.tolist())))
     try:
         rows = [runner.run_episode(episode_setup(cfg, agent, e), agent) for e in range(episodes)]
     finally:
