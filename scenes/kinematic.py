@@ -360,15 +360,16 @@ class KinematicWalkway:
         as ``worlds.MujocoWorld.objects``): the source of privileged foveal measurements
         (evaluation only); cached until the next step."""
         if self._objects_polar is None:
-            xy, heading = self.xy, self._body_heading
-            n_litter, n_obstacle = self._litter_valid.sum(axis=1), self._obstacle_valid.sum(axis=1)
-            self._objects_polar = [
-                (layout_lib.egocentric_objects(xy[b], float(heading[b]),
-                                               self.litter_xy[b, :n_litter[b]],
-                                               self.litter_present[b, :n_litter[b]]),
-                 layout_lib.egocentric_objects(xy[b], float(heading[b]),
-                                               self.obstacle_xy[b, :n_obstacle[b]]))
-                for b in range(self.B)]
+            delta = self._objects - self.xy[:, None, None, :]               # (B, 2, n, 2)
+            distance = np.hypot(delta[..., 0], delta[..., 1])
+            angle = np.asarray(wrap_angle(np.arctan2(delta[..., 1], delta[..., 0])
+                                          - self._body_heading[:, None, None])
+                               ).reshape(distance.shape)
+            polar = np.stack([distance, angle], -1)
+            self._present[:, 0, :self.litter_xy.shape[1]] = self.litter_present
+            present = self._present
+            self._objects_polar = [(polar[b, 0][present[b, 0]], polar[b, 1][present[b, 1]])
+                                   for b in range(self.B)]
         return self._objects_polar
 
     def on_walkway(self) -> np.ndarray:

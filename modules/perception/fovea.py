@@ -15,6 +15,8 @@ the module's object.
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 OBJECT_CENTRE_Z_M = 0.25
@@ -41,15 +43,27 @@ def polar_to_points(polar: np.ndarray, z_m: float = OBJECT_CENTRE_Z_M) -> np.nda
 def foveal_nearest(polar: np.ndarray, target_xyz, *, eye_height_m: float, fovea_rad: float,
                    field_rad: float = np.pi) -> int:
     """Index into ``polar`` (k, 2) (distance_m, angle_rad) of the nearest object inside the
-    foveal window around ``target_xyz`` (3,) and inside |angle| <= field_rad; -1 if none."""
+    foveal window around ``target_xyz`` (3,) and inside |angle| <= field_rad; -1 if none.
+
+    Inside the window: the cosine of the angle between eye->target and eye->object centre
+    is >= cos(fovea_rad) (``angle_from_line_of_sight`` <= fovea_rad, without the arccos;
+    one function for the scalar and the batched perception, so both select alike)."""
     polar = np.asarray(polar, float).reshape(-1, 2)
-    if not len(polar):
+    idx = np.flatnonzero(np.abs(polar[:, 1]) <= field_rad)
+    if not len(idx):
         return -1
-    off = angle_from_line_of_sight([0.0, 0.0, eye_height_m], target_xyz, polar_to_points(polar))
-    ok = (off <= fovea_rad) & (np.abs(polar[:, 1]) <= field_rad)
-    if not ok.any():
+    d, a = polar[idx, 0], polar[idx, 1]
+    ax, ay, az = (float(target_xyz[0]), float(target_xyz[1]),
+                  float(target_xyz[2]) - eye_height_m)
+    norm = max(math.sqrt(ax * ax + ay * ay + az * az), 1e-9)
+    rx, ry, rz = d * np.cos(a), d * np.sin(a), OBJECT_CENTRE_Z_M - eye_height_m
+    dot = rx * ax + ry * ay + rz * az
+    inside = dot >= math.cos(fovea_rad) * norm * np.maximum(np.sqrt(rx * rx + ry * ry + rz * rz),
+                                                            1e-9)
+    if not inside.any():
         return -1
-    return int(np.flatnonzero(ok)[np.argmin(polar[ok, 0])])
+    hit = idx[inside]
+    return int(hit[np.argmin(polar[hit, 0])])
 
 
 def field_coverage(fovea_rad: float, field_rad: float) -> float:

@@ -180,8 +180,10 @@ def closer_region(rng: np.random.Generator, n: int, radius_m: float,
                   field_rad: float) -> np.ndarray:
     """(n, 2) (distance_m, angle_rad) uniform in distance (< radius_m) and bearing (within
     +-field_rad): where another, closer object may be (draws: random(n), uniform(n))."""
-    return np.column_stack([radius_m * rng.random(int(n)),
-                            rng.uniform(-field_rad, field_rad, int(n))])
+    out = np.empty((int(n), 2))
+    out[:, 0] = radius_m * rng.random(int(n))
+    out[:, 1] = rng.uniform(-field_rad, field_rad, int(n))
+    return out
 
 
 def polar_to_xy(value: np.ndarray, cov: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

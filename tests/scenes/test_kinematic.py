@@ -73,6 +73,23 @@ def test_batched_truth_is_bit_identical_to_scenes_layout():
             assert (dist[b], offset[b], j[b], t_raw[b]) == (d1[0], o1[0], j1[0], t1[0])
 
 
+def test_batched_objects_are_bit_identical_to_egocentric_objects():
+    """KinematicWalkway.objects (every present object, the foveal source) equals
+    scenes.layout.egocentric_objects per run, as MujocoWorld.objects computes it."""
+    world = KinematicWalkway(load_spec("turns"), TaskConfig(), AvatarConfig())
+    rng = np.random.default_rng(1)
+    world.reset([rng.integers(0, 2**32, 4).astype(np.uint32) for _ in range(3)], [MODULES] * 3)
+    for t in range(60):
+        xy, heading = world.pose()
+        for b, lay in enumerate(world.layouts):
+            litter, obstacle = world.objects()[b]
+            present = world.litter_present[b, :len(lay.litter_xy)]
+            want_l = layout_lib.egocentric_objects(xy[b], float(heading[b]), lay.litter_xy, present)
+            want_o = layout_lib.egocentric_objects(xy[b], float(heading[b]), lay.obstacle_xy)
+            assert np.array_equal(litter, want_l) and np.array_equal(obstacle, want_o)
+        world.step(rng.integers(0, 5, 3) if t % 4 else np.full(3, 2))
+
+
 def _world(task=TaskConfig(), spec=SPEC):
     return KinematicWalkway(spec, task, AvatarConfig())
 
