@@ -56,7 +56,7 @@ def test_values_take_the_types_of_the_commands_options():
 
 
 def test_values_go_through_the_commands_own_option_types():
-    s = {"command": "eval-gaze", "base": {"episodes": 1},
+    s = {"command": "eval-gaze", "base": {"episodes": 1, "growth": [1.0]},   # noise swept
          "grid": {"noise": [[0.5, 1.0], [2.0]], "schedulers": ["uncertainty,random"]}}
     cells = build_sweep(s).cells
     assert [c.config.noise for c in cells] == [(0.5, 1.0), (2.0,)]

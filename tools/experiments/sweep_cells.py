@@ -13,7 +13,7 @@ Metric names are paths into the command's own output file, joined with ``.``:
 first / last tenth of the episodes, at least one); ``gridworld`` (metrics.json):
 ``final|early.<learner>.<curve>.mean`` and ``mean_estimate_on_paid.<learner>.<kind>.mean``
 (means over the cell's own seeds); ``eval-gaze`` (gaze.json):
-``results.<noise>.<scheduler>.<metric>.mean`` (including the paired differences
+``results.<level>.<scheduler>.<metric>.mean`` (including the paired differences
 ``uncertainty_minus_this_reward_per_step``) and ``…fixation_share.<module>``.
 """
 from __future__ import annotations
