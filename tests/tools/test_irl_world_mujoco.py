@@ -22,7 +22,7 @@ def test_the_irl_world_matches_the_mujoco_task_step_for_step():
         env.reset()
         task, physics = env.task, env.physics
         layout = task.arena.layout
-        world = irl_world.make_world(irl_world.scene_spec("default"))
+        world = irl_world.make_world(irl_world.scene_spec("default"), task.config.object_field_deg)
         world.start([layout], [MODULES])
         rewards = task.config
         picked = hit = 0
