@@ -485,8 +485,9 @@ def nearest_object(avatar_xy: np.ndarray, heading_rad: float, objects_xy: np.nda
     return float(distance[i]), float(angle[i]), i
 
 
-def _project(centerline: np.ndarray, xy: np.ndarray):
-    """Nearest centre-line point of each of xy (k, 2): (distance, signed offset, segment, t_raw)."""
+def _chords(centerline: np.ndarray, xy: np.ndarray):
+    """Each of xy (k, 2) against every straight chord: (seg (m, 2), rel (k, m, 2) = xy −
+    chord start, t_raw (k, m) the unclipped foot parameter, d2 (k, m) squared distance)."""
     a, seg = centerline[:-1], np.diff(centerline, axis=0)
     seg_len2 = np.sum(seg**2, axis=1)
     rel = xy[:, None, :] - a[None]                                  # (k, m, 2)
@@ -494,6 +495,12 @@ def _project(centerline: np.ndarray, xy: np.ndarray):
     t = np.clip(t_raw, 0.0, 1.0)
     foot = a[None] + t[..., None] * seg[None]
     d2 = np.sum((xy[:, None, :] - foot) ** 2, axis=2)
+    return seg, rel, t_raw, d2
+
+
+def _project(centerline: np.ndarray, xy: np.ndarray):
+    """Nearest centre-line point of each of xy (k, 2): (distance, signed offset, segment, t_raw)."""
+    seg, rel, t_raw, d2 = _chords(centerline, xy)
     j = np.argmin(d2, axis=1)
     k = np.arange(len(xy))
     cross = seg[j, 0] * rel[k, j, 1] - seg[j, 1] * rel[k, j, 0]
@@ -505,21 +512,16 @@ def _project_curved(centerline: np.ndarray, xy: np.ndarray, curvature: np.ndarra
     """:func:`_project` with curved chords taken as their arcs: (distance, signed offset,
     chord, t_raw, tangent (k, 2)); t_raw of an arc chord is its angle parameter (0 at the
     start vertex, 1 at the end), outside [0, 1] where the nearest point is a vertex."""
-    dist, offset, j, t_raw = _project(centerline, xy)
-    phi, t0, t1, centre, _ = _arcs(centerline, curvature)
     k = np.asarray(curvature, dtype=float)
-    seg = np.diff(centerline, axis=0)
-    unit = seg / np.linalg.norm(seg, axis=1, keepdims=True)
-    tangent = unit[j].copy()
     curved = np.flatnonzero(k)
     if not len(curved):
-        return dist, offset, j, t_raw, tangent
+        dist, offset, j, t_raw = _project(centerline, xy)
+        seg = np.diff(centerline, axis=0)
+        return dist, offset, j, t_raw, (seg / np.linalg.norm(seg, axis=1, keepdims=True))[j]
+    phi, t0, t1, centre, _ = _arcs(centerline, curvature)
+    seg, rel, t_all, d2 = _chords(centerline, xy)                   # (P, m, ...)
+    unit = seg / np.linalg.norm(seg, axis=1, keepdims=True)
     a = centerline[:-1]
-    seg_len2 = np.sum(seg**2, axis=1)
-    rel = xy[:, None, :] - a[None]                                   # (P, m, 2)
-    t_all = np.sum(rel * seg[None], axis=2) / seg_len2[None]
-    foot = a[None] + np.clip(t_all, 0.0, 1.0)[..., None] * seg[None]
-    d2 = np.sum((xy[:, None, :] - foot) ** 2, axis=2)
     # arcs: the angle of xy about the centre, measured from the start vertex
     radius = 1.0 / np.abs(k[curved])
     va = a[curved] - centre[curved]                                  # (c, 2)
