@@ -16,27 +16,18 @@ from __future__ import annotations
 import numpy as np
 
 from modules.constants import MODULES, OBJECT_TRUTH_KEYS, TRUTH_KEYS
-from scenes.kinematic import StepOutcome
+from scenes.kinematic import KinematicWalkway, StepOutcome
 
 
 def _index_of(name: str | None) -> int:
     return -1 if name is None else MODULES.index(name)
 
 
-class KinematicWorld:
-    """B walkway episodes without MuJoCo (``scenes.kinematic.KinematicWalkway``)."""
+class _OnKinematicWalkway:
+    """The loop's view of a ``scenes.kinematic.KinematicWalkway`` (``self.walkway``): the
+    worlds built on it read poses, ground truth and objects from it alone."""
 
-    renders = False
-
-    def __init__(self, spec, task_config, avatar_config) -> None:
-        from scenes.kinematic import KinematicWalkway  # noqa: PLC0415
-
-        self.walkway = KinematicWalkway(spec, task_config, avatar_config)
-        self.avatar_config = avatar_config
-        self._puppet = None
-
-    def reset(self, setups) -> list:
-        return self.walkway.reset([s.env_seed for s in setups], [s.active for s in setups])
+    walkway: KinematicWalkway
 
     def pose(self):
         return self.walkway.pose()
@@ -46,6 +37,20 @@ class KinematicWorld:
 
     def objects(self) -> list:
         return self.walkway.objects()
+
+
+class KinematicWorld(_OnKinematicWalkway):
+    """B walkway episodes without MuJoCo (``scenes.kinematic.KinematicWalkway``)."""
+
+    renders = False
+
+    def __init__(self, spec, task_config, avatar_config) -> None:
+        self.walkway = KinematicWalkway(spec, task_config, avatar_config)
+        self.avatar_config = avatar_config
+        self._puppet = None
+
+    def reset(self, setups) -> list:
+        return self.walkway.reset([s.env_seed for s in setups], [s.active for s in setups])
 
     def step(self, actions) -> StepOutcome:
         return self.walkway.step(actions)
@@ -70,7 +75,7 @@ class KinematicWorld:
         self._puppet = None
 
 
-class RenderedWorld:
+class RenderedWorld(_OnKinematicWalkway):
     """One walkway episode for rendered perception: the MuJoCo-free world
     (``scenes.kinematic``) decides everything; a ``scenes.pooled.PooledScene`` (compiled
     once, props moved per episode) only shows it to the egocentric camera. Bit-identical
@@ -81,7 +86,6 @@ class RenderedWorld:
     def __init__(self, spec, task_config, avatar_config) -> None:
         from avatar.camera import EgoCamera, apply_fast_render_settings  # noqa: PLC0415
         from avatar.walker import Avatar  # noqa: PLC0415
-        from scenes.kinematic import KinematicWalkway  # noqa: PLC0415
         from scenes.pooled import PooledScene  # noqa: PLC0415
 
         self.walkway = KinematicWalkway(spec, task_config, avatar_config)
@@ -117,15 +121,6 @@ class RenderedWorld:
         self.avatar.set_state(self.physics, xy=w.xy[0], heading_rad=float(w.heading[0]),
                               phase=float(w.phase[0]), amplitude=float(w.amplitude[0]),
                               gaze_target=self._gaze)
-
-    def pose(self):
-        return self.walkway.pose()
-
-    def truth(self) -> np.ndarray:
-        return self.walkway.truth()
-
-    def objects(self) -> list:
-        return self.walkway.objects()
 
     def step(self, actions) -> StepOutcome:
         out = self.walkway.step(actions)
