@@ -18,7 +18,8 @@ PURE = ["credit", "modules.constants", "modules.frames", "modules.errors", "modu
         "modules.irl.likelihood", "modules.irl.fit", "tools.experiments.irl",
         "tools.experiments.trajectories", "tools.experiments.gridworld_jit", "scenes.spec",
         "tools.experiments.io", "tools.experiments.gl",
-        "scenes.kinematic", "avatar.kinematics", "modules.agent_batch", "modules.perception.batch"]
+        "scenes.kinematic", "scenes.task_config", "avatar.kinematics", "modules.agent_batch",
+        "modules.perception.batch"]
 
 
 def _loaded_after(code: str) -> list[str]:

@@ -27,12 +27,13 @@ import numpy as np
 
 from avatar.kinematics import AvatarConfig
 from modules.arbitration import sample_actions, softmax_probs
-from modules.constants import ACTIONS_DEG, MODULES, N_ACTIONS
+from modules.constants import MODULES, N_ACTIONS
 from modules.discretize import object_state, walkway_state
 from modules.errors import UserError
 from modules.irl.model import ModuleModel, TransitionCounts
 from scenes import fastlayout
 from scenes.kinematic import KinematicWalkway, UnsupportedProp
+from scenes.task_config import TaskConfig
 from scenes.layout import point_at
 
 
@@ -62,19 +63,6 @@ class ModelConfig:
             raise ValueError(f"object_field_deg={self.object_field_deg!r}: must be in (0, 180]")
 
 
-@dataclasses.dataclass(frozen=True, kw_only=True)
-class UnitTask:
-    """What ``KinematicWalkway`` reads of a ``scenes.task.TaskConfig`` (that module imports
-    MuJoCo), with unit rewards: the world pays 1 per litter object, 1 per step without a
-    hit, 1 per step ending on the walkway."""
-
-    actions_deg: tuple[float, ...] = ACTIONS_DEG
-    object_field_deg: float = 180.0
-    litter_reward: float = 1.0
-    obstacle_reward: float = 1.0
-    walkway_reward: float = 1.0
-
-
 def scene_spec(scene: str):
     """The ``scenes.spec.SceneSpec`` of a preset name or TOML path whose props the
     MuJoCo-free world can simulate (``UserError`` otherwise)."""
@@ -98,7 +86,10 @@ def make_world(spec, object_field_deg: float = 180.0,
                avatar_config: AvatarConfig = AvatarConfig()) -> KinematicWalkway:
     """A ``KinematicWalkway`` of ``spec`` paying unit rewards."""
     try:
-        return KinematicWalkway(spec, UnitTask(object_field_deg=object_field_deg), avatar_config)
+        return KinematicWalkway(spec, TaskConfig(litter_reward=1.0, obstacle_reward=1.0,
+                                                 walkway_reward=1.0,
+                                                 object_field_deg=object_field_deg),
+                                avatar_config)
     except UnsupportedProp as exc:
         raise UserError(f"scene props: {exc}") from None
 
