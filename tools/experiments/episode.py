@@ -259,8 +259,9 @@ class EpisodeRunner:
             out = world.step(actions)
             stats.add(out, ps.fixated)
             if records:
-                rows = [self._record(setups[b], t, ps, pose, states, actions, out, world,
-                                     perception, policy, b, full=logs[b])
+                after = world.pose()   # where this step ended, for every run's record
+                rows = [self._record(setups[b], t, ps, pose, after, states, actions, out,
+                                     world, perception, policy, b, full=logs[b])
                         for b in range(len(setups))]
                 for b in np.flatnonzero(logs):  # before the next perception step: its frame
                     sinks[b].log_step(rows[b])  # is still this step's
@@ -287,9 +288,9 @@ class EpisodeRunner:
         states = perception.states()
         return ps, states, policy.act(states, rngs), pose
 
-    def _record(self, setup, t, ps, pose, states, actions, out, world, perception, policy, b, *,
-                full: bool) -> StepRecord:
-        xy, heading = world.pose()
+    def _record(self, setup, t, ps, pose, after, states, actions, out, world, perception,
+                policy, b, *, full: bool) -> StepRecord:
+        xy, heading = after
         hits = out.hits(b)
         action = int(actions[b])
         state = {m: int(s) for m, s in zip(MODULES, states[b].tolist()) if s >= 0}
