@@ -51,13 +51,17 @@ class TrainConfig(AgentConfig):
 
     episodes: int = 150
     """episodes to run (the paper: 1000); each has 325 decision steps of 300 ms. The default
-    takes ~8 minutes rendered on a free core (~3.2 s per episode) and ends as the behaviour
+    takes ~10 minutes rendered on a free core (~4 s per episode) and ends as the behaviour
     starts to improve (estimates improve from the first episodes)"""
     perception: Literal["rendered", "privileged", "truth"] = "rendered"
     """rendered: pixels, visual routines, trackers, gaze; privileged: noisy ground truth
     measurements, trackers, gaze (fast); truth: noiseless discretised ground truth, no gaze"""
-    gaze: Literal["uncertainty", "round-robin", "random"] = "uncertainty"
-    """gaze scheduler choosing the one module that looks each step (Eq. 11)"""
+    gaze: Literal["uncertainty", "round-robin", "random"] = "round-robin"
+    """gaze scheduler choosing the one module that looks each step while learning:
+    round-robin gives every module the same looks; uncertainty (Eq. 11) prices looks
+    with the Q tables being learned and starves the modules it does not favour, which
+    biases their reward estimates (docs/gaze.md); walter eval-gaze compares the
+    schedulers with a trained policy's fixed tables"""
     rewards: str = "litter=4,obstacle=1,walkway=0.8"
     """true module rewards: litter per object, obstacle per step without a hit, walkway per step on it"""
     policy: Literal["softmax", "random"] = "softmax"
