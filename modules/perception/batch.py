@@ -123,7 +123,7 @@ class PerceptionBatch:
         self._vision = vision
         self.B = len(self.rngs)
         self.tc = config.tracker_config()
-        self._n = config.n_samples if config.gaze == "uncertainty" else 0
+        self._n = config.n_samples if config.gaze in ("uncertainty", "clairvoyant") else 0
         c, t = config, self.tc
         self._turn_sd = np.deg2rad(c.turn_sd_deg)
         self._k_turn = np.deg2rad(t.turn_sd_deg) ** 2
@@ -252,8 +252,8 @@ class PerceptionBatch:
         if self.mode == "truth":
             return BatchStep(self, np.full(self.B, -1), {})
         losses = None
-        if self.config.gaze == "uncertainty":
-            fixated, losses = self._choose_uncertainty(q)
+        if self.config.gaze in ("uncertainty", "clairvoyant"):
+            fixated, losses = self._choose_uncertainty(q, self.config.gaze == "clairvoyant")
         elif self.config.gaze == "round-robin":
             fixated = np.array([n[t % len(n)] for n, t in zip(self._names, self._turn.tolist())])
             self._turn += 1
@@ -396,8 +396,10 @@ class PerceptionBatch:
                                                              self._radius(b, i), self._field)))
         return normals, swaps
 
-    def _choose_uncertainty(self, q: np.ndarray):
-        """Eq. 11 losses (B, 3) (-inf where inactive) and the fixated module per run."""
+    def _choose_uncertainty(self, q: np.ndarray, clairvoyant: bool = False):
+        """Eq. 11 losses (B, 3) (-inf where inactive) and the fixated module per run;
+        ``clairvoyant``: the yardstick's losses, priced with the true states
+        (``modules.perception.gaze.realised_losses``)."""
         normals, swaps = self._draw_samples()
         chol = np.linalg.cholesky(self.P + 1e-12 * _EYE)
         pts = self.x[:, :, None, :] + np.matmul(normals, np.swapaxes(chol, -1, -2))
@@ -409,15 +411,22 @@ class PerceptionBatch:
         samples = _states(vals)                                         # (B, 3, n)
         rows = np.arange(self.B)[:, None, None]
         per_sample = q[rows, np.arange(3)[None, :, None], samples]       # (B, 3, n, 5)
-        if self.config.expectation == "samples":
+        if self.config.expectation == "samples" or clairvoyant:
             q_e = per_sample.mean(axis=2)
         else:
             q_e = q[np.arange(self.B)[:, None], np.arange(3)[None], self._mean_states()]
         q_e = np.where(self.active[..., None], q_e, 0.0)
         total = q_e.sum(axis=1)                                         # (B, 5)
-        baseline = total.max(axis=1)
-        best = _max_last(per_sample + (total[:, None] - q_e)[:, :, None, :])
-        losses = np.where(self.active, best.mean(axis=2) - baseline[:, None], -np.inf)
+        if clairvoyant:
+            true_states = _states(np.where(self.active[..., None], self._truth, 0.0)[:, :, None, :])
+            row = q[rows[..., 0], np.arange(3)[None], true_states[..., 0]] + (total[:, None] - q_e)
+            a_e = np.argmax(total, axis=1)
+            lost = row.max(axis=2) - row[np.arange(self.B), :, a_e]
+            losses = np.where(self.active, lost, -np.inf)
+        else:
+            baseline = total.max(axis=1)
+            best = _max_last(per_sample + (total[:, None] - q_e)[:, :, None, :])
+            losses = np.where(self.active, best.mean(axis=2) - baseline[:, None], -np.inf)
         top = losses >= losses.max(axis=1, keepdims=True) - _TIE_TOL
         fixated = np.argmax(top, axis=1)
         for b in np.flatnonzero(top.sum(axis=1) > 1):   # ties: the scalar gaze's rng.choice

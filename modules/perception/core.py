@@ -43,7 +43,7 @@ from collections.abc import Callable, Mapping
 import numpy as np
 
 from modules.constants import MODULES, OBJECT_TRUTH_KEYS
-from modules.discretize import object_state, walkway_state
+from modules.discretize import module_state, object_state, walkway_state
 from modules.frames import ground_to_world, wrap_angle
 from modules.perception.fovea import OBJECT_CENTRE_Z_M, field_coverage, foveal_nearest
 from modules.perception.gaze import GAZE_NAMES, make_gaze
@@ -115,6 +115,9 @@ class PerceptionConfig:
             raise ValueError(f"mode={self.mode!r}: must be one of {', '.join(PERCEPTION_MODES)}")
         if self.gaze not in GAZE_NAMES:
             raise ValueError(f"gaze={self.gaze!r}: must be one of {', '.join(GAZE_NAMES)}")
+        if self.gaze == "clairvoyant" and self.mode == "rendered":
+            raise ValueError("gaze='clairvoyant': it reads the true states, so it needs "
+                             "mode='privileged' (or 'truth'), not 'rendered'")
         if self.n_samples < 1:
             raise ValueError(f"n_samples={self.n_samples!r}: must be an integer >= 1")
         if self.expectation not in ("samples", "mean"):
@@ -270,7 +273,14 @@ class Perception:
         missing = [m for m in self.active if m not in q_tables]
         if missing:
             raise ValueError(f"q_tables lacks {missing}: need every active module {self.active}")
-        b = self.gaze.choose(self.active, self.trackers, q_tables, STATE_FN, self.rng)
+        true_states = None
+        if self.gaze.needs_truth:
+            if truth is None or any(m not in truth for m in self.active):
+                raise ValueError(f"gaze={self.config.gaze!r}: truth needs every active "
+                                 f"module's state {self.active}")
+            true_states = {m: module_state(m, truth[m]) for m in self.active}
+        b = self.gaze.choose(self.active, self.trackers, q_tables, STATE_FN, self.rng,
+                             true_states=true_states)
         image = None
         if self.config.mode == "privileged":
             target, searched = self._privileged_look(b, truth)

@@ -19,7 +19,19 @@ when none is known. Q_i^E(a) is module i's value of action a under its belief:
 
 The fixated module is argmax_b loss_b; ties (within 1e-9) are broken by the rng.
 ``RoundRobinGaze`` cycles through the active modules in order, ``RandomGaze`` picks one
-uniformly. All schedulers share ``choose(names, trackers, q_tables, state_fn, rng)``.
+uniformly.
+
+``ClairvoyantGaze`` is not a model of the avatar but a yardstick for Eq. 11: it prices
+module b's uncertainty with b's TRUE state s_b* (privileged perception only) instead of
+samples of b's belief, the others at their beliefs' Q^E as in Eq. 11 (``realised_losses``):
+
+    loss*_b = max_a ( Q_b(s_b*, a) + sum_{i != b} Q_i^E(a) ) - ( Q_b(s_b*, a_E) + sum_{i != b} Q_i^E(a_E) ),
+
+what knowing s_b would gain on this step's action by the tables' own account (>= 0). It is
+the best any estimate of Eq. 11's one-step value of a look can do with the same Q tables:
+if it does not beat round-robin, better beliefs or samples cannot make Eq. 11 beat it.
+All schedulers share ``choose(names, trackers, q_tables, state_fn, rng, true_states=None)``;
+only ``ClairvoyantGaze`` reads ``true_states`` ({name: state of the ground truth}).
 """
 from __future__ import annotations
 
@@ -56,6 +68,27 @@ def eq11_losses(q_tables: Mapping[str, np.ndarray], samples: Mapping[str, np.nda
             for b in names}
 
 
+def realised_losses(q_tables: Mapping[str, np.ndarray], samples: Mapping[str, np.ndarray],
+                    true_states: Mapping[str, int]) -> dict[str, float]:
+    """``ClairvoyantGaze``'s loss*_b of every module (module docstring; in Q units, >= 0).
+
+    q_tables: {name: (n_states, n_actions)}; samples: {name: (n,) int} sampled belief
+    states (Q_i^E = their mean, as ``eq11_losses`` with expectation="samples");
+    true_states: {name: int} each module's true state s_b*. a_E = the first argmax of
+    sum_i Q_i^E.
+    """
+    names = list(q_tables)
+    q = {n: np.asarray(q_tables[n], float) for n in names}
+    q_e = {n: q[n][np.asarray(samples[n], int)].mean(axis=0) for n in names}
+    total = np.sum([q_e[n] for n in names], axis=0)
+    a_e = int(np.argmax(total))
+    out = {}
+    for b in names:
+        row = q[b][int(true_states[b])] + (total - q_e[b])
+        out[b] = float(row.max() - row[a_e])
+    return out
+
+
 def _argmax_random(values: Sequence[float], rng: np.random.Generator) -> int:
     v = np.asarray(values, float)
     best = np.flatnonzero(v >= v.max() - _TIE_TOL)
@@ -69,14 +102,18 @@ class GazeScheduler:
     def reset(self) -> None:
         """Start of an episode (forget any schedule state)."""
 
+    needs_truth = False
+    """True: ``choose`` needs ``true_states`` (privileged perception only)."""
+
     def choose(self, names: Sequence[str], trackers: Mapping, q_tables: Mapping[str, np.ndarray],
                state_fn: Mapping[str, Callable[[np.ndarray], np.ndarray]],
-               rng: np.random.Generator) -> str:
+               rng: np.random.Generator, true_states: Mapping[str, int] | None = None) -> str:
         """Name of the module to fixate.
 
         names: active modules; trackers: {name: tracker with sample(rng, n) -> (n, 2) and
         estimate() -> (2,)} (modules.perception.tracking); q_tables: {name: (441, 5)}; state_fn:
-        {name: samples (n, 2) -> states (n,) int}; rng: for sampling and ties.
+        {name: samples (n, 2) -> states (n,) int}; rng: for sampling and ties; true_states:
+        {name: true state} (read only by schedulers with ``needs_truth``).
         """
         raise NotImplementedError
 
@@ -94,15 +131,37 @@ class UncertaintyGaze(GazeScheduler):
         self.last_losses: dict[str, float] = {}
         """Eq. 11 losses of the last choose() call (for logging)."""
 
-    def choose(self, names, trackers, q_tables, state_fn, rng) -> str:
+    def choose(self, names, trackers, q_tables, state_fn, rng, true_states=None) -> str:
         names = list(names)
         if not names:
             raise ValueError("names=[]: need at least one active module")
-        samples = {n: np.asarray(state_fn[n](trackers[n].sample(rng, self.n_samples)), int)
-                   for n in names}
+        samples = self._samples(names, trackers, state_fn, rng)
         means = {n: int(np.asarray(state_fn[n](trackers[n].estimate()[None]))[0]) for n in names}
         self.last_losses = eq11_losses({n: q_tables[n] for n in names}, samples, means,
                                        expectation=self.expectation)
+        return names[_argmax_random([self.last_losses[n] for n in names], rng)]
+
+    def _samples(self, names, trackers, state_fn, rng) -> dict[str, np.ndarray]:
+        """{name: (n_samples,) int} sampled belief states, in the order of ``names``."""
+        return {n: np.asarray(state_fn[n](trackers[n].sample(rng, self.n_samples)), int)
+                for n in names}
+
+
+class ClairvoyantGaze(UncertaintyGaze):
+    """Yardstick, not a model: Eq. 11 priced with each module's TRUE state (module docstring)."""
+    name = "clairvoyant"
+    needs_truth = True
+
+    def choose(self, names, trackers, q_tables, state_fn, rng, true_states=None) -> str:
+        """As Eq. 11's, with Q_i^E always the sample mean (``expectation`` is not used)."""
+        names = list(names)
+        if not names:
+            raise ValueError("names=[]: need at least one active module")
+        if true_states is None or any(n not in true_states for n in names):
+            raise ValueError("true_states: clairvoyant gaze needs every active module's true "
+                             "state (privileged perception)")
+        samples = self._samples(names, trackers, state_fn, rng)
+        self.last_losses = realised_losses({n: q_tables[n] for n in names}, samples, true_states)
         return names[_argmax_random([self.last_losses[n] for n in names], rng)]
 
 
@@ -116,7 +175,7 @@ class RoundRobinGaze(GazeScheduler):
     def reset(self) -> None:
         self._turn = 0
 
-    def choose(self, names, trackers, q_tables, state_fn, rng) -> str:
+    def choose(self, names, trackers, q_tables, state_fn, rng, true_states=None) -> str:
         names = list(names)
         if not names:
             raise ValueError("names=[]: need at least one active module")
@@ -129,22 +188,27 @@ class RandomGaze(GazeScheduler):
     """Fixate an active module chosen uniformly at random."""
     name = "random"
 
-    def choose(self, names, trackers, q_tables, state_fn, rng) -> str:
+    def choose(self, names, trackers, q_tables, state_fn, rng, true_states=None) -> str:
         names = list(names)
         if not names:
             raise ValueError("names=[]: need at least one active module")
         return names[int(rng.integers(len(names)))]
 
 
-GAZE = {"uncertainty": UncertaintyGaze, "round-robin": RoundRobinGaze, "random": RandomGaze}
-"""Gaze-scheduler registry: name -> class (``UncertaintyGaze`` takes n_samples, expectation)."""
+GAZE = {"uncertainty": UncertaintyGaze, "round-robin": RoundRobinGaze, "random": RandomGaze,
+        "clairvoyant": ClairvoyantGaze}
+"""Gaze-scheduler registry: name -> class (``UncertaintyGaze`` and ``ClairvoyantGaze`` take
+n_samples, expectation)."""
 GAZE_NAMES = tuple(GAZE)
+MODEL_GAZE_NAMES = ("uncertainty", "round-robin", "random")
+"""The schedulers of the paper's Fig. 3B (eval-gaze's default); "clairvoyant" is a yardstick."""
 
 
 def make_gaze(name: str, *, n_samples: int = 32, expectation: str = "samples") -> GazeScheduler:
-    """Scheduler by name (``GAZE``): "uncertainty" (Eq. 11), "round-robin" or "random"."""
+    """Scheduler by name (``GAZE``): "uncertainty" (Eq. 11), "round-robin", "random" or
+    "clairvoyant" (the Eq. 11 yardstick; needs true states)."""
     if name not in GAZE:
         raise ValueError(f"gaze={name!r}: must be one of {', '.join(GAZE)}")
-    if name == "uncertainty":
-        return UncertaintyGaze(n_samples=n_samples, expectation=expectation)
+    if name in ("uncertainty", "clairvoyant"):
+        return GAZE[name](n_samples=n_samples, expectation=expectation)
     return GAZE[name]()

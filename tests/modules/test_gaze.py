@@ -3,8 +3,9 @@ import numpy as np
 import pytest
 
 from modules.discretize import object_state, walkway_state
-from modules.perception.gaze import (GAZE_NAMES, RandomGaze, RoundRobinGaze, UncertaintyGaze, eq11_losses,
-                          make_gaze)
+from modules.perception.gaze import (MODEL_GAZE_NAMES, ClairvoyantGaze, RandomGaze,
+                                     RoundRobinGaze, UncertaintyGaze, eq11_losses, make_gaze,
+                                     realised_losses)
 from modules.perception.tracking import ObjectTracker, WalkwayTracker
 from modules.perception.measurement import Measurement
 
@@ -60,6 +61,33 @@ def test_uncertainty_gaze_chooses_by_eq11():
     assert mean_gaze.choose(["a", "b"], trackers, {"a": Q_A, "b": Q_B}, IDENTITY, rng) == "b"
 
 
+def test_realised_losses_by_hand():
+    # Same beliefs as above: total Q^E = [0.5, 1, 1], a_E = 1 (the first maximum).
+    # Truth A = 1: row_A = Q_A[1] + (total - Q^E_A) = [0, 0, 2] + [0, 1, 0] = [0, 1, 2]:
+    # knowing A gains 2 - 1 = 1; B's truth 0 = its belief: row_B = [0.5, 1, 1], gain 0.
+    samples = {"a": [0, 1], "b": [0, 0]}
+    q = {"a": Q_A, "b": Q_B}
+    assert realised_losses(q, samples, {"a": 1, "b": 0}) == pytest.approx({"a": 1.0, "b": 0.0})
+    # Truth A = 0: row_A = [1, 0, 0] + [0, 1, 0] = [1, 1, 0]: a_E is already best, gain 0
+    # (Eq. 11 prices the same belief at 0.5 whatever the truth).
+    assert realised_losses(q, samples, {"a": 0, "b": 0}) == pytest.approx({"a": 0.0, "b": 0.0})
+    # Truth B = 1: row_B = Q_B[1] + [0.5, 0, 1] = [0.5, 0.5, 1]: gain 1 - 0.5 = 0.5.
+    assert realised_losses(q, samples, {"a": 0, "b": 1}) == pytest.approx({"a": 0.0, "b": 0.5})
+
+
+def test_clairvoyant_gaze_fixates_the_module_whose_truth_changes_the_action():
+    rng = np.random.default_rng(0)
+    trackers = {"a": FixedBelief([0, 1], 1), "b": FixedBelief([0, 0], 0)}
+    gaze = make_gaze("clairvoyant", n_samples=2)
+    assert isinstance(gaze, ClairvoyantGaze) and gaze.needs_truth
+    q = {"a": Q_A, "b": Q_B}
+    assert gaze.choose(["a", "b"], trackers, q, IDENTITY, rng, true_states={"a": 1, "b": 0}) == "a"
+    assert gaze.last_losses == pytest.approx({"a": 1.0, "b": 0.0})
+    assert gaze.choose(["a", "b"], trackers, q, IDENTITY, rng, true_states={"a": 0, "b": 1}) == "b"
+    with pytest.raises(ValueError, match="true_states"):
+        gaze.choose(["a", "b"], trackers, q, IDENTITY, rng)
+
+
 def test_ties_are_broken_by_the_rng():
     trackers = {"a": FixedBelief([0, 0], 0), "b": FixedBelief([0, 0], 0)}
     picks = {UncertaintyGaze(n_samples=2).choose(["a", "b"], trackers, {"a": Q_A, "b": Q_A},
@@ -103,7 +131,7 @@ def _three_modules():
     return t, fns
 
 
-@pytest.mark.parametrize("name", GAZE_NAMES)
+@pytest.mark.parametrize("name", MODEL_GAZE_NAMES)
 def test_every_scheduler_picks_every_module(name):
     rng = np.random.default_rng(1)
     trackers, fns = _three_modules()
@@ -126,5 +154,6 @@ def test_make_gaze_names():
     assert isinstance(make_gaze("round-robin"), RoundRobinGaze)
     assert isinstance(make_gaze("random"), RandomGaze)
     assert isinstance(make_gaze("uncertainty", n_samples=8), UncertaintyGaze)
-    with pytest.raises(ValueError, match="gaze='fovea': must be one of uncertainty, round-robin, random"):
+    with pytest.raises(ValueError, match="gaze='fovea': must be one of uncertainty, round-robin, "
+                                         "random, clairvoyant"):
         make_gaze("fovea")

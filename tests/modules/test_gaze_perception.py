@@ -222,5 +222,7 @@ def test_errors_are_one_line_value_errors():
         p.step(Q, truth=NEAREST)
     with pytest.raises(ValueError, match="fovea_deg=0"):
         PerceptionConfig(fovea_deg=0)
+    with pytest.raises(ValueError, match="gaze='clairvoyant': .* needs mode='privileged'"):
+        PerceptionConfig(mode="rendered", gaze="clairvoyant")
     with pytest.raises(ValueError, match="active="):
         p.reset(("litter", "food"), TRUTH)

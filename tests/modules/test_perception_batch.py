@@ -92,7 +92,7 @@ def _assert_same(a, b):
 @pytest.mark.parametrize("mode, gaze, expectation", [
     ("privileged", "uncertainty", "samples"), ("privileged", "uncertainty", "mean"),
     ("privileged", "round-robin", "samples"), ("privileged", "random", "samples"),
-    ("truth", "uncertainty", "samples")])
+    ("privileged", "clairvoyant", "samples"), ("truth", "uncertainty", "samples")])
 def test_batch_equals_scalar_perception_bit_for_bit(mode, gaze, expectation):
     cfg = PerceptionConfig(mode=mode, gaze=gaze, expectation=expectation, noise=1.5,
                            growth=1.7)

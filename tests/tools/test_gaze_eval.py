@@ -69,6 +69,7 @@ def test_eval_gaze_tiny_run(tmp_path, capsys):
 
 @pytest.mark.parametrize("argv, needle", [
     (["--schedulers", "uncertainty,fovea"], "schedulers="),
+    (["--schedulers", "clairvoyant,round-robin", "--perception", "rendered"], "clairvoyant"),
     (["--noise", "-1"], "noise="),
     (["--noise", "0,1", "--growth", "1,2"], "sweep one of them"),
     (["--policies", "/nonexistent/a,/nonexistent/b"], "no checkpoint.npz"),
@@ -94,3 +95,22 @@ def test_eval_gaze_trains_a_policy_without_one(tmp_path):
     assert (out / "policy" / "checkpoint.npz").is_file()
     assert summary["swept"] == "noise" and set(summary["results"]) == {"0.5", "1"}
     assert set(summary["results"]["1"]) == {"uncertainty", "random"}
+
+
+def test_summarise_pairs_every_scheduler_with_uncertainty_and_clairvoyant():
+    from tools.experiments.eval_gaze import EvalGazeConfig, summarise
+    cfg = EvalGazeConfig(growth=(1.0,), schedulers=("uncertainty", "round-robin", "clairvoyant"))
+
+    def ep(r):
+        return {"reward_per_step": r, "litter_per_episode": 1.0, "obstacle_hits_per_episode": 0.0,
+                "on_walkway_fraction": 1.0, "fixations": {"litter": 1, "obstacle": 1, "walkway": 1},
+                "steps": 3}
+    rows = {("1", "uncertainty"): [ep(1.0), ep(2.0)], ("1", "round-robin"): [ep(1.5), ep(1.5)],
+            ("1", "clairvoyant"): [ep(2.0), ep(3.0)]}
+    block = summarise(rows, cfg)["1"]
+    # paired over the same two scenes: U - RR = (-0.5, +0.5), C - RR = (+0.5, +1.5), U - C = -1
+    assert block["round-robin"]["uncertainty_minus_this_reward_per_step"]["mean"] == pytest.approx(0.0)
+    assert block["round-robin"]["clairvoyant_minus_this_reward_per_step"]["mean"] == pytest.approx(1.0)
+    assert block["clairvoyant"]["uncertainty_minus_this_reward_per_step"]["mean"] == pytest.approx(-1.0)
+    assert "clairvoyant_minus_this_reward_per_step" not in block["clairvoyant"]
+    assert block["uncertainty"]["clairvoyant_minus_this_reward_per_step"]["mean"] == pytest.approx(1.0)

@@ -7,11 +7,15 @@ each run's checkpoint.npz; otherwise one trained first in DIR/policy with oracle
 on noiseless ground truth). All three modules are active; the policy acts by softmax
 (Eq. 9) at ``--tau`` and does not learn. One perception knob is swept: the growth of
 unattended uncertainty (``--growth LIST``, the default) or the foveal measurement noise
-(``--noise LIST``); the other takes its single value.
+(``--noise LIST``); the other takes its single value. ``--schedulers`` may add
+``clairvoyant`` (privileged only): Eq. 11 priced with each module's true state, the
+ceiling of Eq. 11's one-step value of a look with these Q tables
+(``modules.perception.gaze.ClairvoyantGaze``).
 Outputs: DIR/gaze.json — ``swept``, ``levels``, ``policies``; ``results[level][scheduler]``
 pooled over all policies, ``per_policy[run][level][scheduler]`` each one (metrics
 {mean, ci95}, fixation_share, and the paired differences of reward per step
-``uncertainty_minus_this_reward_per_step`` over the same (policy, scene) pairs);
+``uncertainty_minus_this_reward_per_step``, and with clairvoyant also
+``clairvoyant_minus_this_reward_per_step``, over the same (policy, scene) pairs);
 per-episode metrics in ``episodes[level][scheduler]`` ordered by policy, seed, episode —,
 DIR/fig3b.png, DIR/fixations.png, DIR/run.rrd.
 """
@@ -30,7 +34,7 @@ from tqdm import tqdm
 from modules.arbitration import softmax_probs
 from modules.constants import MODULES
 from modules.perception import PerceptionConfig
-from modules.perception.gaze import GAZE_NAMES
+from modules.perception.gaze import GAZE_NAMES, MODEL_GAZE_NAMES
 from tools.experiments import io as wio
 from tools.experiments.episode import EpisodeRunner, EpisodeSetup
 from tools.experiments.stats import mean_ci95
@@ -57,8 +61,9 @@ class EvalGazeConfig:
     (PerceptionConfig.noise); give several to sweep noise instead of growth"""
     perception: Literal["privileged", "rendered"] = "privileged"
     """privileged: noisy ground truth (fast); rendered: egocentric images + visual routines"""
-    schedulers: tuple[str, ...] = GAZE_NAMES
-    """gaze schedulers to compare"""
+    schedulers: tuple[str, ...] = MODEL_GAZE_NAMES
+    """gaze schedulers to compare; add clairvoyant (privileged only) for Eq. 11's yardstick:
+    Eq. 11 priced with each module's true state"""
     scene: str = "default"
     """scene preset name or TOML path"""
     episode_steps: int = 325
@@ -93,6 +98,9 @@ class EvalGazeConfig:
                              f"{', '.join(GAZE_NAMES)}")
         if self.expectation not in ("samples", "mean"):
             raise UserError(f"expectation={self.expectation!r}: must be samples or mean")
+        if "clairvoyant" in self.schedulers and self.perception != "privileged":
+            raise UserError(f"schedulers={','.join(self.schedulers)}: clairvoyant reads the "
+                            "true states, so it needs --perception privileged")
         if self.perception not in ("privileged", "rendered"):
             raise UserError(f"perception={self.perception!r}: must be privileged or rendered")
         if not (math.isfinite(self.tau) and self.tau > 0):
@@ -242,10 +250,11 @@ def _block(rows: dict, cfg: EvalGazeConfig, label: str) -> dict:
         total = sum(e["steps"] for e in eps)
         entry["fixation_share"] = {m: sum(e["fixations"][m] for e in eps) / total for m in MODULES}
         entry["n_episodes"] = len(eps)
-        if "uncertainty" in cfg.schedulers and g != "uncertainty":
-            base = rows[(label, "uncertainty")]
-            entry["uncertainty_minus_this_reward_per_step"] = mean_ci95(
-                [b["reward_per_step"] - e["reward_per_step"] for b, e in zip(base, eps)])
+        for ref in ("uncertainty", "clairvoyant"):
+            if ref in cfg.schedulers and g != ref:
+                base = rows[(label, ref)]
+                entry[f"{ref}_minus_this_reward_per_step"] = mean_ci95(
+                    [b["reward_per_step"] - e["reward_per_step"] for b, e in zip(base, eps)])
         block[g] = entry
     return block
 

@@ -8,7 +8,8 @@ from modules.vision import annotate
 from tools.experiments import io as wio
 from tools.figures.common import clipped_yerr, plt, save
 
-COLOURS = {"uncertainty": "#1f77b4", "round-robin": "#ff7f0e", "random": "#7f7f7f"}
+COLOURS = {"uncertainty": "#1f77b4", "round-robin": "#ff7f0e", "random": "#7f7f7f",
+           "clairvoyant": "#2ca02c"}
 PANELS = (("reward_per_step", "reward per step", None),
           ("litter_per_episode", "litter / episode", (0.0, None)),
           ("obstacle_hits_per_episode", "obstacles hit / episode", (0.0, None)),
@@ -113,7 +114,8 @@ def fixation_sheet(ev, cfg, path, *, columns: int = 4) -> None:
     foveal window (PerceptionConfig.fovea_deg) around the line of sight."""
     from modules.perception import PerceptionConfig  # noqa: PLC0415
 
-    gaze = "uncertainty" if "uncertainty" in cfg.schedulers else cfg.schedulers[0]
+    rendered = [g for g in cfg.schedulers if g != "clairvoyant"] or ["uncertainty"]
+    gaze = "uncertainty" if "uncertainty" in rendered else rendered[0]
     _, noise, growth = cfg.levels()[0]
     fovea = np.deg2rad(PerceptionConfig().fovea_deg)
     tiles = []
