@@ -27,9 +27,11 @@ samples of b's belief, the others at their beliefs' Q^E as in Eq. 11 (``realised
 
     loss*_b = max_a ( Q_b(s_b*, a) + sum_{i != b} Q_i^E(a) ) - ( Q_b(s_b*, a_E) + sum_{i != b} Q_i^E(a_E) ),
 
-what knowing s_b would gain on this step's action by the tables' own account (>= 0). It is
-the best any estimate of Eq. 11's one-step value of a look can do with the same Q tables:
-if it does not beat round-robin, better beliefs or samples cannot make Eq. 11 beat it.
+what knowing s_b would gain on this step's action by the tables' own account (>= 0): the
+quantity Eq. 11 estimates in expectation over the belief, computed exactly. If it does
+not beat round-robin, a more accurate Eq. 11 (beliefs, samples, identity hazard) is not
+the way to beat round-robin with the same Q tables. It is myopic too, so an estimate can
+still beat it by luck of what it overprices (a wide belief also predicts later losses).
 All schedulers share ``choose(names, trackers, q_tables, state_fn, rng, true_states=None)``;
 only ``ClairvoyantGaze`` reads ``true_states`` ({name: state of the ground truth}).
 """

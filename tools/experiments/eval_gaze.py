@@ -9,7 +9,7 @@ on noiseless ground truth). All three modules are active; the policy acts by sof
 unattended uncertainty (``--growth LIST``, the default) or the foveal measurement noise
 (``--noise LIST``); the other takes its single value. ``--schedulers`` may add
 ``clairvoyant`` (privileged only): Eq. 11 priced with each module's true state, the
-ceiling of Eq. 11's one-step value of a look with these Q tables
+exact one-step value of a look that Eq. 11 estimates
 (``modules.perception.gaze.ClairvoyantGaze``).
 Outputs: DIR/gaze.json — ``swept``, ``levels``, ``policies``; ``results[level][scheduler]``
 pooled over all policies, ``per_policy[run][level][scheduler]`` each one (metrics
