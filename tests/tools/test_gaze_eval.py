@@ -114,3 +114,26 @@ def test_summarise_pairs_every_scheduler_with_uncertainty_and_clairvoyant():
     assert block["clairvoyant"]["uncertainty_minus_this_reward_per_step"]["mean"] == pytest.approx(-1.0)
     assert "clairvoyant_minus_this_reward_per_step" not in block["clairvoyant"]
     assert block["uncertainty"]["clairvoyant_minus_this_reward_per_step"]["mean"] == pytest.approx(1.0)
+
+
+def test_printed_table_has_the_clairvoyant_pairs_when_it_ran():
+    from tools.cli.eval_gaze import format_table
+    from tools.experiments.eval_gaze import EvalGazeConfig, summarise
+
+    def ep(r):
+        return {"reward_per_step": r, "litter_per_episode": 1.0, "obstacle_hits_per_episode": 0.0,
+                "on_walkway_fraction": 1.0, "fixations": {"litter": 1, "obstacle": 1, "walkway": 1},
+                "steps": 3}
+    for scheds, cols in [(("uncertainty", "round-robin"), ["U - round-robin"]),
+                         (("uncertainty", "round-robin", "clairvoyant"),
+                          ["U - round-robin", "U - clairvoyant", "C - round-robin"])]:
+        cfg = EvalGazeConfig(growth=(1.0,), schedulers=scheds)
+        rows = {("1", s): [ep(1.0 + k), ep(2.0 + k)] for k, s in enumerate(scheds)}
+        text = format_table({"results": summarise(rows, cfg), "swept": "growth",
+                             "policies": ["a"]})
+        head, row = text.splitlines()[1:3]
+        assert [c for c in ("U - round-robin", "U - clairvoyant", "C - round-robin",
+                            "C - uncertainty") if c in head] == cols
+        assert row.count("±") == len(scheds) + len(cols)
+    # C - round-robin: clairvoyant (3, 4) minus round-robin (2, 3) = +1
+    assert "+1.0000 ± 0.0000" in row

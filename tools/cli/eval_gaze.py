@@ -55,24 +55,35 @@ def run(args) -> int:
     return 0
 
 
+REFERENCES = (("uncertainty", "U"), ("clairvoyant", "C"))
+"""Schedulers whose paired differences ``<name>_minus_this_reward_per_step`` are printed."""
+
+
+def _pairs(scheds: list[str]) -> list[tuple[str, str, str]]:
+    """[(reference, its letter, other)] of the printed paired-difference columns."""
+    return [(ref, letter, o) for ref, letter in REFERENCES if ref in scheds
+            for o in scheds if o != ref and not (ref == "clairvoyant" and o == "uncertainty")]
+
+
 def _row(label: str, block: dict, scheds: list[str]) -> str:
     cells = [f"{block[s]['reward_per_step']['mean']:.4f} ± {block[s]['reward_per_step']['ci95']:.4f}"
              for s in scheds]
-    diffs = [f"{block[s]['uncertainty_minus_this_reward_per_step']['mean']:+.4f} ± "
-             f"{block[s]['uncertainty_minus_this_reward_per_step']['ci95']:.4f}"
-             for s in scheds if "uncertainty_minus_this_reward_per_step" in block[s]]
-    return f"{label:>8}  " + "  ".join(f"{c:>17}" for c in cells + diffs)
+    for ref, _, o in _pairs(scheds):
+        d = block[o][f"{ref}_minus_this_reward_per_step"]
+        cells.append(f"{d['mean']:+.4f} ± {d['ci95']:.4f}")
+    return f"{label:>8}  " + "  ".join(f"{c:>17}" for c in cells)
 
 
 def format_table(summary: dict) -> str:
-    """Reward per step (mean ± ci95) and the paired differences U − x per level and
-    scheduler, pooled and (with several policies) per policy."""
+    """Reward per step (mean ± ci95) and the paired differences U − x (and, with the
+    clairvoyant yardstick, C − x) per level and scheduler, pooled and (with several
+    policies) per policy."""
     res = summary["results"]
     scheds = list(next(iter(res.values())))
-    others = [s for s in scheds if s != "uncertainty"] if "uncertainty" in scheds else []
     head = f"{summary['swept']:>8}  " + "  ".join(
-        f"{s:>17}" for s in scheds + [f"U - {o}" for o in others])
-    lines = ["reward per step (mean ± 95% CI; U - x = paired difference on the same scenes)"]
+        f"{s:>17}" for s in scheds + [f"{letter} - {o}" for _, letter, o in _pairs(scheds)])
+    lines = ["reward per step (mean ± 95% CI; U - x, C - x = paired difference on the same "
+             "scenes, U = uncertainty, C = clairvoyant)"]
     blocks = [("pooled over all policies" if len(summary["policies"]) > 1 else None, res)]
     if len(summary["policies"]) > 1:
         blocks += [(name, summary["per_policy"][name]) for name in summary["policies"]]
