@@ -32,7 +32,7 @@ from modules.frames import ground_to_world, wrap_angle
 from modules.perception.core import (OBJECT_CENTRE_Z_M, PerceptionConfig, PerceptionStep,
                                      nearest_in_field, peripheral_target)
 from modules.perception.fovea import field_coverage, foveal_nearest
-from modules.perception.gaze import _TIE_TOL
+from modules.perception.gaze import SAMPLING_GAZE_NAMES, TRUTH_GAZE_NAMES, _TIE_TOL
 from modules.perception.tracking import (closer_region, grown_unknown, identity_p_other,
                                          observed_unknown, region_area, wrap)
 from modules.perception.measurement import Measurement
@@ -123,7 +123,7 @@ class PerceptionBatch:
         self._vision = vision
         self.B = len(self.rngs)
         self.tc = config.tracker_config()
-        self._n = config.n_samples if config.gaze in ("uncertainty", "clairvoyant") else 0
+        self._n = config.n_samples if config.gaze in SAMPLING_GAZE_NAMES else 0
         c, t = config, self.tc
         self._turn_sd = np.deg2rad(c.turn_sd_deg)
         self._k_turn = np.deg2rad(t.turn_sd_deg) ** 2
@@ -252,8 +252,8 @@ class PerceptionBatch:
         if self.mode == "truth":
             return BatchStep(self, np.full(self.B, -1), {})
         losses = None
-        if self.config.gaze in ("uncertainty", "clairvoyant"):
-            fixated, losses = self._choose_uncertainty(q, self.config.gaze == "clairvoyant")
+        if self.config.gaze in SAMPLING_GAZE_NAMES:
+            fixated, losses = self._choose_uncertainty(q, self.config.gaze in TRUTH_GAZE_NAMES)
         elif self.config.gaze == "round-robin":
             fixated = np.array([n[t % len(n)] for n, t in zip(self._names, self._turn.tolist())])
             self._turn += 1

@@ -46,7 +46,7 @@ from modules.constants import MODULES, OBJECT_TRUTH_KEYS
 from modules.discretize import module_state, object_state, walkway_state
 from modules.frames import ground_to_world, wrap_angle
 from modules.perception.fovea import OBJECT_CENTRE_Z_M, field_coverage, foveal_nearest
-from modules.perception.gaze import GAZE_NAMES, make_gaze
+from modules.perception.gaze import GAZE_NAMES, TRUTH_GAZE_NAMES, make_gaze
 from modules.perception.tracking import (ObjectTracker, TrackerConfig, WalkwayTracker,
                                          closer_region)
 from modules.perception.measurement import Measurement
@@ -115,8 +115,8 @@ class PerceptionConfig:
             raise ValueError(f"mode={self.mode!r}: must be one of {', '.join(PERCEPTION_MODES)}")
         if self.gaze not in GAZE_NAMES:
             raise ValueError(f"gaze={self.gaze!r}: must be one of {', '.join(GAZE_NAMES)}")
-        if self.gaze == "clairvoyant" and self.mode == "rendered":
-            raise ValueError("gaze='clairvoyant': it reads the true states, so it needs "
+        if self.gaze in TRUTH_GAZE_NAMES and self.mode == "rendered":
+            raise ValueError(f"gaze={self.gaze!r}: it reads the true states, so it needs "
                              "mode='privileged' (or 'truth'), not 'rendered'")
         if self.n_samples < 1:
             raise ValueError(f"n_samples={self.n_samples!r}: must be an integer >= 1")

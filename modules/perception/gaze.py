@@ -202,6 +202,10 @@ GAZE = {"uncertainty": UncertaintyGaze, "round-robin": RoundRobinGaze, "random":
 """Gaze-scheduler registry: name -> class (``UncertaintyGaze`` and ``ClairvoyantGaze`` take
 n_samples, expectation)."""
 GAZE_NAMES = tuple(GAZE)
+SAMPLING_GAZE_NAMES = tuple(n for n, c in GAZE.items() if issubclass(c, UncertaintyGaze))
+"""Schedulers that draw belief samples (and take n_samples, expectation)."""
+TRUTH_GAZE_NAMES = tuple(n for n, c in GAZE.items() if c.needs_truth)
+"""Schedulers that read the true states (privileged perception only)."""
 MODEL_GAZE_NAMES = ("uncertainty", "round-robin", "random")
 """The schedulers of the paper's Fig. 3B (eval-gaze's default); "clairvoyant" is a yardstick."""
 
@@ -211,6 +215,6 @@ def make_gaze(name: str, *, n_samples: int = 32, expectation: str = "samples") -
     "clairvoyant" (the Eq. 11 yardstick; needs true states)."""
     if name not in GAZE:
         raise ValueError(f"gaze={name!r}: must be one of {', '.join(GAZE)}")
-    if name in ("uncertainty", "clairvoyant"):
+    if name in SAMPLING_GAZE_NAMES:
         return GAZE[name](n_samples=n_samples, expectation=expectation)
     return GAZE[name]()

@@ -97,16 +97,18 @@ def test_eval_gaze_trains_a_policy_without_one(tmp_path):
     assert set(summary["results"]["1"]) == {"uncertainty", "random"}
 
 
+def _episode(r):
+    """One episode's metrics row with reward per step r (what summarise pairs)."""
+    return {"reward_per_step": r, "litter_per_episode": 1.0, "obstacle_hits_per_episode": 0.0,
+            "on_walkway_fraction": 1.0, "fixations": {"litter": 1, "obstacle": 1, "walkway": 1},
+            "steps": 3}
+
+
 def test_summarise_pairs_every_scheduler_with_uncertainty_and_clairvoyant():
     from tools.experiments.eval_gaze import EvalGazeConfig, summarise
     cfg = EvalGazeConfig(growth=(1.0,), schedulers=("uncertainty", "round-robin", "clairvoyant"))
-
-    def ep(r):
-        return {"reward_per_step": r, "litter_per_episode": 1.0, "obstacle_hits_per_episode": 0.0,
-                "on_walkway_fraction": 1.0, "fixations": {"litter": 1, "obstacle": 1, "walkway": 1},
-                "steps": 3}
-    rows = {("1", "uncertainty"): [ep(1.0), ep(2.0)], ("1", "round-robin"): [ep(1.5), ep(1.5)],
-            ("1", "clairvoyant"): [ep(2.0), ep(3.0)]}
+    rows = {("1", "uncertainty"): [_episode(1.0), _episode(2.0)], ("1", "round-robin"): [_episode(1.5), _episode(1.5)],
+            ("1", "clairvoyant"): [_episode(2.0), _episode(3.0)]}
     block = summarise(rows, cfg)["1"]
     # paired over the same two scenes: U - RR = (-0.5, +0.5), C - RR = (+0.5, +1.5), U - C = -1
     assert block["round-robin"]["uncertainty_minus_this_reward_per_step"]["mean"] == pytest.approx(0.0)
@@ -120,15 +122,11 @@ def test_printed_table_has_the_clairvoyant_pairs_when_it_ran():
     from tools.cli.eval_gaze import format_table
     from tools.experiments.eval_gaze import EvalGazeConfig, summarise
 
-    def ep(r):
-        return {"reward_per_step": r, "litter_per_episode": 1.0, "obstacle_hits_per_episode": 0.0,
-                "on_walkway_fraction": 1.0, "fixations": {"litter": 1, "obstacle": 1, "walkway": 1},
-                "steps": 3}
     for scheds, cols in [(("uncertainty", "round-robin"), ["U - round-robin"]),
                          (("uncertainty", "round-robin", "clairvoyant"),
                           ["U - round-robin", "U - clairvoyant", "C - round-robin"])]:
         cfg = EvalGazeConfig(growth=(1.0,), schedulers=scheds)
-        rows = {("1", s): [ep(1.0 + k), ep(2.0 + k)] for k, s in enumerate(scheds)}
+        rows = {("1", s): [_episode(1.0 + k), _episode(2.0 + k)] for k, s in enumerate(scheds)}
         text = format_table({"results": summarise(rows, cfg), "swept": "growth",
                              "policies": ["a"]})
         head, row = text.splitlines()[1:3]

@@ -34,7 +34,7 @@ from tqdm import tqdm
 from modules.arbitration import softmax_probs
 from modules.constants import MODULES
 from modules.perception import PerceptionConfig
-from modules.perception.gaze import GAZE_NAMES, MODEL_GAZE_NAMES
+from modules.perception.gaze import GAZE_NAMES, MODEL_GAZE_NAMES, TRUTH_GAZE_NAMES
 from tools.experiments import io as wio
 from tools.experiments.episode import EpisodeRunner, EpisodeSetup
 from tools.experiments.stats import mean_ci95
@@ -98,9 +98,10 @@ class EvalGazeConfig:
                              f"{', '.join(GAZE_NAMES)}")
         if self.expectation not in ("samples", "mean"):
             raise UserError(f"expectation={self.expectation!r}: must be samples or mean")
-        if "clairvoyant" in self.schedulers and self.perception != "privileged":
-            raise UserError(f"schedulers={','.join(self.schedulers)}: clairvoyant reads the "
-                            "true states, so it needs --perception privileged")
+        truth_read = [s for s in self.schedulers if s in TRUTH_GAZE_NAMES]
+        if truth_read and self.perception != "privileged":
+            raise UserError(f"schedulers={','.join(self.schedulers)}: {','.join(truth_read)} "
+                            "reads the true states, so it needs --perception privileged")
         if self.perception not in ("privileged", "rendered"):
             raise UserError(f"perception={self.perception!r}: must be privileged or rendered")
         if not (math.isfinite(self.tau) and self.tau > 0):

@@ -4,6 +4,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
+from modules.perception.gaze import TRUTH_GAZE_NAMES
 from modules.vision import annotate
 from tools.experiments import io as wio
 from tools.figures.common import clipped_yerr, plt, save
@@ -114,7 +115,7 @@ def fixation_sheet(ev, cfg, path, *, columns: int = 4) -> None:
     foveal window (PerceptionConfig.fovea_deg) around the line of sight."""
     from modules.perception import PerceptionConfig  # noqa: PLC0415
 
-    rendered = [g for g in cfg.schedulers if g != "clairvoyant"] or ["uncertainty"]
+    rendered = [g for g in cfg.schedulers if g not in TRUTH_GAZE_NAMES] or ["uncertainty"]
     gaze = "uncertainty" if "uncertainty" in rendered else rendered[0]
     _, noise, growth = cfg.levels()[0]
     fovea = np.deg2rad(PerceptionConfig().fovea_deg)
