@@ -135,3 +135,13 @@ def test_printed_table_has_the_clairvoyant_pairs_when_it_ran():
         assert row.count("±") == len(scheds) + len(cols)
     # C - round-robin: clairvoyant (3, 4) minus round-robin (2, 3) = +1
     assert "+1.0000 ± 0.0000" in row
+
+
+def test_paired_columns_are_u_minus_x_then_c_minus_x_without_c_minus_u():
+    from tools.experiments.eval_gaze import paired_columns
+    assert paired_columns(["uncertainty", "round-robin", "random"]) == [
+        ("uncertainty", "round-robin"), ("uncertainty", "random")]
+    assert paired_columns(["uncertainty", "round-robin", "clairvoyant"]) == [
+        ("uncertainty", "round-robin"), ("uncertainty", "clairvoyant"),
+        ("clairvoyant", "round-robin")]
+    assert paired_columns(["round-robin", "random"]) == []

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from tools.cli.args import add_dataclass_args, dataclass_from_args
 from tools.cli.hints import command, next_commands
-from tools.experiments.eval_gaze import DEFAULT_OUT, EvalGazeConfig
+from tools.experiments.eval_gaze import DEFAULT_OUT, EvalGazeConfig, paired_columns
 
 
 def register(sub) -> None:
@@ -55,14 +55,9 @@ def run(args) -> int:
     return 0
 
 
-REFERENCES = (("uncertainty", "U"), ("clairvoyant", "C"))
-"""Schedulers whose paired differences ``<name>_minus_this_reward_per_step`` are printed."""
-
-
 def _pairs(scheds: list[str]) -> list[tuple[str, str, str]]:
     """[(reference, its letter, other)] of the printed paired-difference columns."""
-    return [(ref, letter, o) for ref, letter in REFERENCES if ref in scheds
-            for o in scheds if o != ref and not (ref == "clairvoyant" and o == "uncertainty")]
+    return [(ref, ref[0].upper(), o) for ref, o in paired_columns(scheds)]
 
 
 def _row(label: str, block: dict, scheds: list[str]) -> str:

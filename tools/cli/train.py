@@ -20,7 +20,7 @@ def register(sub) -> None:
         description="A humanoid walks procedural sidewalks; litter, obstacle and walkway "
                     "modules learn their rewards from the global reward of the active ones. "
                     "Writes config.json, summary.json, checkpoint.npz, run.rrd, fig8.png, "
-                    "fig9.png, learning.png into --out. Defaults take ~10 minutes on a free core.")
+                    "fig9.png, learning.png into --out. Defaults take ~10–14 minutes on a free core.")
     add_dataclass_args(parser, TrainConfig)
     parser.add_argument("--out", default=None, help=f"output folder (default: {DEFAULT_OUT})")
     parser.add_argument("--resume", metavar="DIR", default=None,

@@ -241,6 +241,19 @@ class GazeEvaluator:
                 "steps": steps}
 
 
+PAIR_REFERENCES = ("uncertainty", "clairvoyant")
+"""Schedulers ref whose paired differences ref - x (``<ref>_minus_this_reward_per_step``)
+are written for every other scheduler x that ran."""
+
+
+def paired_columns(schedulers) -> list[tuple[str, str]]:
+    """(ref, x) of the paired differences worth showing, in order: U - x, then, if the
+    clairvoyant ran, C - x for x other than U (C - U is -(U - C))."""
+    scheds = list(schedulers)
+    return [(ref, x) for ref in PAIR_REFERENCES if ref in scheds for x in scheds
+            if x != ref and (ref, x) != ("clairvoyant", "uncertainty")]
+
+
 def _block(rows: dict, cfg: EvalGazeConfig, label: str) -> dict:
     """{scheduler: metrics {mean, ci95}, fixation_share, n_episodes, paired differences}
     of the episodes rows[(label, scheduler)] (the same scenes, in the same order)."""
@@ -251,7 +264,7 @@ def _block(rows: dict, cfg: EvalGazeConfig, label: str) -> dict:
         total = sum(e["steps"] for e in eps)
         entry["fixation_share"] = {m: sum(e["fixations"][m] for e in eps) / total for m in MODULES}
         entry["n_episodes"] = len(eps)
-        for ref in ("uncertainty", "clairvoyant"):
+        for ref in PAIR_REFERENCES:
             if ref in cfg.schedulers and g != ref:
                 base = rows[(label, ref)]
                 entry[f"{ref}_minus_this_reward_per_step"] = mean_ci95(

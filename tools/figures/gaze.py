@@ -7,6 +7,7 @@ import numpy as np
 from modules.perception.gaze import TRUTH_GAZE_NAMES
 from modules.vision import annotate
 from tools.experiments import io as wio
+from tools.experiments.eval_gaze import paired_columns
 from tools.figures.common import clipped_yerr, plt, save
 
 COLOURS = {"uncertainty": "#1f77b4", "round-robin": "#ff7f0e", "random": "#7f7f7f",
@@ -22,7 +23,7 @@ zoomed axis, where a bar's length would mislead."""
 
 def fig3b(summary: dict, path) -> None:
     """Levels of the swept knob x schedulers with 95% CIs, one panel per metric (see
-    PANELS), and the paired differences U - x (pooled bars, per-policy dots)."""
+    PANELS), and the paired differences U - x and C - x (pooled bars, per-policy dots)."""
     res = summary["results"]
     noises = list(res)
     scheds = list(res[noises[0]])
@@ -60,33 +61,34 @@ def fig3b(summary: dict, path) -> None:
 
 
 XLABEL = {"growth": "growth of unattended uncertainty", "noise": "foveal measurement noise"}
-DIFF_KEY = "uncertainty_minus_this_reward_per_step"
-
-
 def _paired_panel(ax, summary: dict) -> None:
-    """Paired differences U - round-robin and U - random of reward per step per level:
-    pooled mean with 95% CI (bars), each policy's mean (dots)."""
+    """Paired differences of reward per step per level, U - round-robin, U - random (and
+    U - clairvoyant, C - round-robin, C - random when the yardstick ran): pooled mean with
+    95% CI (bars, coloured by x, hatched for C - x), each policy's mean (dots)."""
     res = summary["results"]
     levels = list(res)
-    others = [s for s in res[levels[0]] if DIFF_KEY in res[levels[0]][s]]
+    pairs = paired_columns(res[levels[0]])
     x = np.arange(len(levels))
-    width = 0.8 / max(len(others), 1)
+    width = 0.8 / max(len(pairs), 1)
     per_policy = summary.get("per_policy", {})
-    for j, s in enumerate(others):
-        dx = x + (j - (len(others) - 1) / 2) * width
-        mean = [res[lv][s][DIFF_KEY]["mean"] for lv in levels]
-        ci = [np.nan_to_num(res[lv][s][DIFF_KEY]["ci95"]) for lv in levels]
+    for j, (ref, s) in enumerate(pairs):
+        key = f"{ref}_minus_this_reward_per_step"
+        dx = x + (j - (len(pairs) - 1) / 2) * width
+        mean = [res[lv][s][key]["mean"] for lv in levels]
+        ci = [np.nan_to_num(res[lv][s][key]["ci95"]) for lv in levels]
+        yardstick = ref == "clairvoyant"
         ax.bar(dx, mean, width, yerr=ci, capsize=3, color=COLOURS.get(s), alpha=0.8,
-               label=f"U - {s}")
+               hatch="//" if yardstick else None, edgecolor="k" if yardstick else None,
+               label=f"{ref[0].upper()} - {s}")
         if len(per_policy) > 1:
             for block in per_policy.values():
-                ax.plot(dx, [block[lv][s][DIFF_KEY]["mean"] for lv in levels], "k.", ms=4)
+                ax.plot(dx, [block[lv][s][key]["mean"] for lv in levels], "k.", ms=4)
     ax.axhline(0.0, color="k", lw=0.8)
     ax.set_xticks(x, levels)
     ax.set_xlabel(XLABEL.get(summary.get("swept"), "level"))
     ax.set_title("paired difference, reward per step", fontsize=10)
     ax.grid(axis="y", alpha=0.3)
-    if others:
+    if pairs:
         ax.legend(fontsize=8)
 
 
