@@ -67,7 +67,8 @@ def _paired_panel(ax, summary: dict) -> None:
     95% CI (bars, coloured by x, hatched for C - x), each policy's mean (dots)."""
     res = summary["results"]
     levels = list(res)
-    pairs = paired_columns(res[levels[0]])
+    first = res[levels[0]]   # gaze.json from before a pair existed lacks its key
+    pairs = [(r, s) for r, s in paired_columns(first) if f"{r}_minus_this_reward_per_step" in first[s]]
     x = np.arange(len(levels))
     width = 0.8 / max(len(pairs), 1)
     per_policy = summary.get("per_policy", {})
@@ -89,7 +90,7 @@ def _paired_panel(ax, summary: dict) -> None:
     ax.set_title("paired difference, reward per step", fontsize=10)
     ax.grid(axis="y", alpha=0.3)
     if pairs:
-        ax.legend(fontsize=8)
+        ax.legend(fontsize=7, ncol=2, loc="upper center", bbox_to_anchor=(0.5, -0.2))  # below
 
 
 def _tile(t: int, ps, scale: int = 2, fovea_px: float | None = None) -> np.ndarray:
