@@ -91,6 +91,32 @@ def realised_losses(q_tables: Mapping[str, np.ndarray], samples: Mapping[str, np
     return out
 
 
+def learned_tables(q: np.ndarray, visits: np.ndarray, min_visits: int) -> np.ndarray:
+    """The Q tables Eq. 11 prices: a (state, action) pair tried fewer than ``min_visits``
+    times still holds mostly its initial draw (after n SARSA updates at rate alpha it keeps
+    (1 - alpha)^n of it: 0.9^20 = 12 %), so it is priced as the mean of the pairs of that
+    state tried at least ``min_visits`` times; a state with none gets a constant row.
+
+    A constant added to a whole row changes neither Eq. 11's losses nor the joint argmax
+    (it cancels between E_k[max_a] and max_a E_k, and shifts every action of Q^E alike), so
+    such a row carries no preference. q, visits: (..., n_states, n_actions); min_visits:
+    int >= 0 (0: q unchanged). Returns a new array.
+    """
+    q = np.array(q, float)
+    visits = np.asarray(visits)
+    if visits.shape != q.shape:
+        raise ValueError(f"visits shape {visits.shape}: must match q {q.shape}")
+    if int(min_visits) != min_visits or min_visits < 0:
+        raise ValueError(f"min_visits={min_visits!r}: must be an integer >= 0")
+    if min_visits == 0:
+        return q
+    tried = visits >= min_visits
+    n = tried.sum(axis=-1, keepdims=True)
+    row_mean = np.where(n > 0, np.where(tried, q, 0.0).sum(axis=-1, keepdims=True)
+                        / np.maximum(n, 1), 0.0)
+    return np.where(tried, q, row_mean)
+
+
 def _argmax_random(values: Sequence[float], rng: np.random.Generator) -> int:
     v = np.asarray(values, float)
     best = np.flatnonzero(v >= v.max() - _TIE_TOL)

@@ -4,8 +4,8 @@ import pytest
 
 from modules.discretize import object_state, walkway_state
 from modules.perception.gaze import (MODEL_GAZE_NAMES, ClairvoyantGaze, RandomGaze,
-                                     RoundRobinGaze, UncertaintyGaze, eq11_losses, make_gaze,
-                                     realised_losses)
+                                     RoundRobinGaze, UncertaintyGaze, eq11_losses,
+                                     learned_tables, make_gaze, realised_losses)
 from modules.perception.tracking import ObjectTracker, WalkwayTracker
 from modules.perception.measurement import Measurement
 
@@ -59,6 +59,36 @@ def test_uncertainty_gaze_chooses_by_eq11():
     assert gaze.last_losses == pytest.approx({"a": 0.5, "b": 0.0})
     mean_gaze = UncertaintyGaze(n_samples=2, expectation="mean")
     assert mean_gaze.choose(["a", "b"], trackers, {"a": Q_A, "b": Q_B}, IDENTITY, rng) == "b"
+
+
+def test_learned_tables_by_hand():
+    q = np.array([[1.0, 0.2, 9.0], [2.0, 2.0, 8.0], [4.0, 6.0, 3.0]])
+    visits = np.array([[30, 0, 25], [1, 2, 3], [20, 19, 20]])
+    # state 0: a1 untried -> mean(1, 9) = 5; state 1: nothing tried 20 times -> a constant
+    # row (0); state 2: a1 (19 visits) -> mean(4, 3) = 3.5
+    out = learned_tables(q, visits, 20)
+    assert out == pytest.approx(np.array([[1.0, 5.0, 9.0], [0.0, 0.0, 0.0], [4.0, 3.5, 3.0]]))
+    assert learned_tables(q, visits, 0) == pytest.approx(q)
+    assert q[0, 1] == 0.2   # a copy
+    with pytest.raises(ValueError, match="visits shape"):
+        learned_tables(q, visits[:2], 20)
+    with pytest.raises(ValueError, match="min_visits"):
+        learned_tables(q, visits, -1)
+
+
+def test_an_untried_action_costs_no_look():
+    # B's belief straddles states 0 and 1; in state 0 action 2 was never tried, so its Q is
+    # the initial draw 0.1. A (certain) slightly prefers action 2: R = [0, 0, 0.5].
+    # Raw: rows + R = [9, 9, 0.6] and [9, 9, 9.5]: E max = 9.25; Q^E_B + R = [9, 9, 5.05]:
+    # max 9, so loss_B = 0.25, a look bought by an action nobody tried. Learned: state 0's
+    # action 2 is priced at 9 -> both rows [9, 9, 9.5]: loss_B = 0.
+    q_b = np.array([[9.0, 9.0, 0.1], [9.0, 9.0, 9.0]])
+    visits_b = np.array([[50, 40, 0], [30, 30, 30]])
+    q_a = np.array([[0.0, 0.0, 0.5]])
+    samples = {"a": [0, 0], "b": [0, 1]}
+    assert eq11_losses({"a": q_a, "b": q_b}, samples)["b"] == pytest.approx(0.25)
+    priced = learned_tables(q_b, visits_b, 20)
+    assert eq11_losses({"a": q_a, "b": priced}, samples)["b"] == pytest.approx(0.0)
 
 
 def test_realised_losses_by_hand():

@@ -71,6 +71,7 @@ def test_eval_gaze_tiny_run(tmp_path, capsys):
     (["--schedulers", "uncertainty,fovea"], "schedulers="),
     (["--schedulers", "clairvoyant,round-robin", "--perception", "rendered"], "clairvoyant"),
     (["--noise", "-1"], "noise="),
+    (["--min-visits", "-1"], "min_visits="),
     (["--noise", "0,1", "--growth", "1,2"], "sweep one of them"),
     (["--policies", "/nonexistent/a,/nonexistent/b"], "no checkpoint.npz"),
     (["--policy", "/nonexistent/run"], "no checkpoint.npz"),
@@ -145,3 +146,44 @@ def test_paired_columns_are_u_minus_x_then_c_minus_x_without_c_minus_u():
         ("uncertainty", "round-robin"), ("uncertainty", "clairvoyant"),
         ("clairvoyant", "round-robin")]
     assert paired_columns(["round-robin", "random"]) == []
+
+
+def test_eq11_prices_the_learned_tables_and_the_walker_acts_on_the_raw_ones(tmp_path):
+    from modules.perception.gaze import learned_tables
+    from tools.experiments.eval_gaze import FixedPolicy, PolicyTables, load_policy
+
+    rng = np.random.default_rng(0)
+    q = rng.uniform(0, 10, (3, 441, 5))
+    visits = rng.integers(0, 40, (3, 441, 5))
+    d = tmp_path / "run"
+    d.mkdir()
+    np.savez(d / "checkpoint.npz", q=q, visits=visits)
+    tables = load_policy(d)
+    assert tables.q == pytest.approx(q) and tables.visits == pytest.approx(visits)
+    assert tables.priced(20) == pytest.approx(learned_tables(q, visits, 20))
+    assert tables.priced(0) is tables.q
+    assert PolicyTables(q).priced(20) is q   # no visits table: priced raw
+    # action 3 is the raw tables' best everywhere, action 0 the priced tables'
+    raw = np.zeros((3, 441, 5))
+    raw[..., 3] = 1.0
+    priced = np.zeros((3, 441, 5))
+    priced[..., 0] = 1.0
+    policy = FixedPolicy(raw, 1e-3, priced)
+    states = {"litter": 7, "obstacle": 8, "walkway": 9}
+    assert {policy.act(states, np.random.default_rng(k)) for k in range(5)} == {3}
+    assert policy.q_tables()["obstacle"] == pytest.approx(priced[1])
+
+
+@pytest.mark.parametrize("visits,needle", [
+    (np.ones((3, 441, 4)), "visits has shape"),
+    (-np.ones((3, 441, 5)), "visits has shape"),
+])
+def test_bad_visits_table_is_a_user_error(tmp_path, visits, needle):
+    from modules.errors import UserError
+    from tools.experiments.eval_gaze import load_policy
+
+    d = tmp_path / "run"
+    d.mkdir()
+    np.savez(d / "checkpoint.npz", q=np.zeros((3, 441, 5)), visits=visits)
+    with pytest.raises(UserError, match=needle):
+        load_policy(d)

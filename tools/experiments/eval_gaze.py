@@ -5,7 +5,10 @@ layout and the same random streams for every scheduler, level and policy) with f
 module Q tables: one or several independently trained policies (``--policies RUN,...``:
 each run's checkpoint.npz; otherwise one trained first in DIR/policy with oracle credit
 on noiseless ground truth). All three modules are active; the policy acts by softmax
-(Eq. 9) at ``--tau`` and does not learn. One perception knob is swept: the growth of
+(Eq. 9) at ``--tau`` and does not learn. Eq. 11 prices the tables with every pair its
+module tried fewer than ``--min-visits`` times set to the mean of its state's tried pairs
+(``modules.perception.gaze.learned_tables``: such a Q is still mostly its initial draw);
+the walker acts on the raw tables. One perception knob is swept: the growth of
 unattended uncertainty (``--growth LIST``, the default) or the foveal measurement noise
 (``--noise LIST``); the other takes its single value. ``--schedulers`` may add
 ``clairvoyant`` (privileged only): Eq. 11 priced with each module's true state, the
@@ -34,7 +37,7 @@ from tqdm import tqdm
 from modules.arbitration import softmax_probs
 from modules.constants import MODULES
 from modules.perception import PerceptionConfig
-from modules.perception.gaze import GAZE_NAMES, MODEL_GAZE_NAMES, TRUTH_GAZE_NAMES
+from modules.perception.gaze import GAZE_NAMES, MODEL_GAZE_NAMES, TRUTH_GAZE_NAMES, learned_tables
 from tools.experiments import io as wio
 from tools.experiments.episode import EpisodeRunner, EpisodeSetup
 from tools.experiments.stats import mean_ci95
@@ -74,6 +77,11 @@ class EvalGazeConfig:
     """belief samples per module for the Eq. 11 loss"""
     expectation: Literal["samples", "mean"] = "samples"
     """Eq. 11 Q^E: mean over belief samples (Sprague) or the state of the belief mean"""
+    min_visits: int = 20
+    """Eq. 11 (and the clairvoyant) price a (state, action) pair its module tried fewer
+    than this many times in training as the mean of that state's tried actions (its Q is
+    still mostly the initial draw); 0 = price the raw tables. The walker acts on the raw
+    tables either way"""
     train_episodes: int = 200
     """without --policy: episodes of the oracle-credit training run in DIR/policy"""
     fixation_frames: int = 12
@@ -83,6 +91,8 @@ class EvalGazeConfig:
         for f in ("episodes", "episode_steps", "n_samples", "train_episodes", "fixation_frames"):
             if int(getattr(self, f)) < 1:
                 raise UserError(f"{f}={getattr(self, f)!r}: must be an integer >= 1")
+        if int(self.min_visits) != self.min_visits or self.min_visits < 0:
+            raise UserError(f"min_visits={self.min_visits!r}: must be an integer >= 0")
         if not self.seeds or len(set(self.seeds)) != len(self.seeds) or min(self.seeds) < 0:
             raise UserError(f"seeds={self.seeds!r}: must be distinct integers >= 0")
         for f in ("noise", "growth"):
@@ -125,26 +135,43 @@ class EvalGazeConfig:
         return [(f"{g:g}", self.noise[0], g) for g in self.growth]
 
 
-def load_policy(run_dir) -> np.ndarray:
-    """Q tables (3, 441, 5) of modules (litter, obstacle, walkway) from RUN_DIR/checkpoint.npz."""
+@dataclasses.dataclass(frozen=True)
+class PolicyTables:
+    """One trained policy: its Q tables and how often each pair was tried."""
+    q: np.ndarray
+    """(3, 441, 5) module Q tables (litter, obstacle, walkway)"""
+    visits: np.ndarray | None = None
+    """(3, 441, 5) SARSA updates per pair, or None (unknown: priced raw)"""
+
+    def priced(self, min_visits: int) -> np.ndarray:
+        """The tables Eq. 11 prices (``modules.perception.gaze.learned_tables``)."""
+        if self.visits is None or min_visits == 0:
+            return self.q
+        return learned_tables(self.q, self.visits, min_visits)
+
+
+def load_policy(run_dir) -> PolicyTables:
+    """Q tables and visit counts (3, 441, 5) of modules (litter, obstacle, walkway) from
+    RUN_DIR/checkpoint.npz."""
     path = Path(run_dir) / "checkpoint.npz"
     if not path.is_file():
         raise UserError(f"--policy {str(run_dir)!r}: no checkpoint.npz in it (a walter train run)")
-    return _load_q(path)
+    return _load_tables(path)
 
 
-def load_policies(run_dirs) -> dict[str, np.ndarray]:
-    """{run dir: Q tables (3, 441, 5)} of several train runs (distinct folders)."""
+def load_policies(run_dirs) -> dict[str, PolicyTables]:
+    """{run dir: its ``PolicyTables``} of several train runs (distinct folders)."""
     run_dirs = [str(r) for r in run_dirs]
     if not run_dirs or len(set(run_dirs)) != len(run_dirs):
         raise UserError(f"--policies {','.join(run_dirs)!r}: must be distinct run folders")
     return {r: load_policy(r) for r in run_dirs}
 
 
-def _load_q(path: Path) -> np.ndarray:
+def _load_tables(path: Path) -> PolicyTables:
     try:
         with np.load(path, allow_pickle=False) as data:
             q = np.array(data["q"], float)
+            visits = np.array(data["visits"], float) if "visits" in data else None
     except ValueError as exc:
         why = ("it holds pickled Python objects, which walter never loads"
                if "allow_pickle" in str(exc) else " ".join(str(exc).split())[:160])
@@ -154,10 +181,13 @@ def _load_q(path: Path) -> np.ndarray:
         raise UserError(f"--policy {str(path)!r}: unreadable checkpoint ({why})") from None
     if q.shape != (3, 441, 5) or not np.all(np.isfinite(q)):
         raise UserError(f"--policy {str(path)!r}: q has shape {q.shape}, expected finite (3, 441, 5)")
-    return q
+    if visits is not None and (visits.shape != q.shape or not np.all(visits >= 0)):
+        raise UserError(f"--policy {str(path)!r}: visits has shape {visits.shape}, expected "
+                        "(3, 441, 5) counts >= 0")
+    return PolicyTables(q, visits)
 
 
-def train_policy(cfg: EvalGazeConfig, out: Path) -> np.ndarray:
+def train_policy(cfg: EvalGazeConfig, out: Path) -> PolicyTables:
     """Train Q tables with oracle credit into out/policy.
 
     Privileged and noiseless (``perception="truth"``: discretised ground truth, no gaze),
@@ -175,13 +205,17 @@ def train_policy(cfg: EvalGazeConfig, out: Path) -> np.ndarray:
 
 
 class FixedPolicy:
-    """Fixed Q tables acting by softmax (Eq. 9) at temperature ``tau``; learns nothing."""
+    """Fixed Q tables acting by softmax (Eq. 9) at temperature ``tau``; learns nothing.
+    ``priced``: the tables the gaze prices (``q_tables``, what perception reads; default q)."""
 
-    def __init__(self, q: np.ndarray, tau: float) -> None:
+    def __init__(self, q: np.ndarray, tau: float, priced: np.ndarray | None = None) -> None:
         self.q, self.tau = {m: q[i] for i, m in enumerate(MODULES)}, tau
+        priced = q if priced is None else priced
+        self.priced = {m: priced[i] for i, m in enumerate(MODULES)}
 
     def q_tables(self) -> dict[str, np.ndarray]:
-        return self.q
+        """The tables Eq. 11 prices (and a recording shows); ``act`` uses the raw ones."""
+        return self.priced
 
     def r_hat_tables(self) -> dict[str, np.ndarray]:
         return {}
@@ -197,16 +231,18 @@ class FixedPolicy:
 class GazeEvaluator:
     """One environment (``EpisodeRunner``); plays evaluation episodes with fixed Q tables."""
 
-    def __init__(self, cfg: EvalGazeConfig, q: np.ndarray):
+    def __init__(self, cfg: EvalGazeConfig, tables: PolicyTables | np.ndarray):
         from scenes.task import TaskConfig  # noqa: PLC0415
 
         self.cfg = cfg
-        self.use(q)
+        self.use(tables)
         self.runner = EpisodeRunner(cfg.scene, TaskConfig(episode_steps=cfg.episode_steps))
 
-    def use(self, q: np.ndarray) -> None:
-        """Evaluate the Q tables q (3, 441, 5) from now on."""
-        self.policy = FixedPolicy(q, self.cfg.tau)
+    def use(self, tables: PolicyTables | np.ndarray) -> None:
+        """Evaluate these tables from now on (a bare (3, 441, 5) Q array: priced raw)."""
+        if not isinstance(tables, PolicyTables):
+            tables = PolicyTables(np.asarray(tables, float))
+        self.policy = FixedPolicy(tables.q, self.cfg.tau, tables.priced(self.cfg.min_visits))
 
     def close(self) -> None:
         self.runner.close()
@@ -280,13 +316,14 @@ def summarise(rows: dict, cfg: EvalGazeConfig) -> dict:
     return {label: _block(rows, cfg, label) for label, _, _ in cfg.levels()}
 
 
-def evaluate(cfg: EvalGazeConfig, out: Path, *, q: np.ndarray | None = None,
-             policy: str | None = None, policies: dict[str, np.ndarray] | None = None,
+def evaluate(cfg: EvalGazeConfig, out: Path, *, q: PolicyTables | np.ndarray | None = None,
+             policy: str | None = None, policies: dict[str, PolicyTables] | None = None,
              show_progress: bool = True) -> dict:
     """Run the comparison and write gaze.json, fig3b.png, fixations.png; returns gaze.json.
 
-    policies: {run name: Q tables (3, 441, 5)}, evaluated on the same scenes; or q (one
-    set, named policy); neither: train one first (``train_policy``).
+    policies: {run name: ``PolicyTables``}, evaluated on the same scenes; or q (one set,
+    named policy; a bare (3, 441, 5) Q array is priced raw); neither: train one first
+    (``train_policy``).
     """
     from tools.figures import gaze as gaze_figures  # noqa: PLC0415
 
