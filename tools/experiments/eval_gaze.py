@@ -37,7 +37,8 @@ from tqdm import tqdm
 from modules.arbitration import softmax_probs
 from modules.constants import MODULES
 from modules.perception import PerceptionConfig
-from modules.perception.gaze import GAZE_NAMES, MODEL_GAZE_NAMES, TRUTH_GAZE_NAMES, learned_tables
+from modules.perception.gaze import (GAZE_NAMES, MODEL_GAZE_NAMES, TRUTH_GAZE_NAMES,
+                                     learned_tables)
 from tools.experiments import io as wio
 from tools.experiments.episode import EpisodeRunner, EpisodeSetup
 from tools.experiments.stats import mean_ci95
