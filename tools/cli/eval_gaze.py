@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from tools.cli.args import add_dataclass_args, dataclass_from_args
 from tools.cli.hints import command, next_commands
-from tools.experiments.eval_gaze import DEFAULT_OUT, EvalGazeConfig, paired_columns
+from tools.experiments.eval_gaze import DEFAULT_OUT, EvalGazeConfig, pair_key, paired_columns
 
 
 def register(sub) -> None:
@@ -64,7 +64,7 @@ def _row(label: str, block: dict, scheds: list[str]) -> str:
     cells = [f"{block[s]['reward_per_step']['mean']:.4f} ± {block[s]['reward_per_step']['ci95']:.4f}"
              for s in scheds]
     for ref, _, o in _pairs(scheds):
-        d = block[o][f"{ref}_minus_this_reward_per_step"]
+        d = block[o][pair_key(ref)]
         cells.append(f"{d['mean']:+.4f} ± {d['ci95']:.4f}")
     return f"{label:>8}  " + "  ".join(f"{c:>17}" for c in cells)
 

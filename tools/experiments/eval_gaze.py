@@ -283,6 +283,11 @@ PAIR_REFERENCES = ("uncertainty", "clairvoyant")
 are written for every other scheduler x that ran."""
 
 
+def pair_key(ref: str) -> str:
+    """gaze.json key of the paired difference ref - x in scheduler x's entry."""
+    return f"{ref}_minus_this_reward_per_step"
+
+
 def paired_columns(schedulers) -> list[tuple[str, str]]:
     """(ref, x) of the paired differences worth showing, in order: U - x, then, if the
     clairvoyant ran, C - x for x other than U (C - U is -(U - C))."""
@@ -304,7 +309,7 @@ def _block(rows: dict, cfg: EvalGazeConfig, label: str) -> dict:
         for ref in PAIR_REFERENCES:
             if ref in cfg.schedulers and g != ref:
                 base = rows[(label, ref)]
-                entry[f"{ref}_minus_this_reward_per_step"] = mean_ci95(
+                entry[pair_key(ref)] = mean_ci95(
                     [b["reward_per_step"] - e["reward_per_step"] for b, e in zip(base, eps)])
         block[g] = entry
     return block

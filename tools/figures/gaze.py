@@ -7,7 +7,7 @@ import numpy as np
 from modules.perception.gaze import TRUTH_GAZE_NAMES
 from modules.vision import annotate
 from tools.experiments import io as wio
-from tools.experiments.eval_gaze import paired_columns
+from tools.experiments.eval_gaze import pair_key, paired_columns
 from tools.figures.common import clipped_yerr, plt, save
 
 COLOURS = {"uncertainty": "#1f77b4", "round-robin": "#ff7f0e", "random": "#7f7f7f",
@@ -61,6 +61,8 @@ def fig3b(summary: dict, path) -> None:
 
 
 XLABEL = {"growth": "growth of unattended uncertainty", "noise": "foveal measurement noise"}
+
+
 def _paired_panel(ax, summary: dict) -> None:
     """Paired differences of reward per step per level, U - round-robin, U - random (and
     U - clairvoyant, C - round-robin, C - random when the yardstick ran): pooled mean with
@@ -68,12 +70,12 @@ def _paired_panel(ax, summary: dict) -> None:
     res = summary["results"]
     levels = list(res)
     first = res[levels[0]]   # gaze.json from before a pair existed lacks its key
-    pairs = [(r, s) for r, s in paired_columns(first) if f"{r}_minus_this_reward_per_step" in first[s]]
+    pairs = [(r, s) for r, s in paired_columns(first) if pair_key(r) in first[s]]
     x = np.arange(len(levels))
     width = 0.8 / max(len(pairs), 1)
     per_policy = summary.get("per_policy", {})
     for j, (ref, s) in enumerate(pairs):
-        key = f"{ref}_minus_this_reward_per_step"
+        key = pair_key(ref)
         dx = x + (j - (len(pairs) - 1) / 2) * width
         mean = [res[lv][s][key]["mean"] for lv in levels]
         ci = [np.nan_to_num(res[lv][s][key]["ci95"]) for lv in levels]
