@@ -69,3 +69,29 @@ def test_sigterm_prints_the_resume_command_and_it_finishes_the_run(tmp_path):
     done = json.loads((run / "summary.json").read_text())["episodes_done"]
     assert main([*resume[1:], "--episodes", str(done + 1)]) == 0   # the printed command works
     assert json.loads((run / "summary.json").read_text())["episodes_done"] == done + 1
+
+
+class _HalfBuilt:
+    """Like a rerun RecordingStream whose __init__ a signal cut short: its __del__ fails."""
+
+    def __init__(self):
+        raise KeyboardInterrupt
+
+    def __del__(self):
+        self.inner  # noqa: B018  (AttributeError: never set)
+
+
+def test_the_interrupt_line_comes_after_what_the_interrupted_code_left_half_built(
+        tmp_path, monkeypatch, capsys):
+    # the unraisable __del__ error printed as CPython prints it (pytest would collect it)
+    monkeypatch.setattr(sys, "unraisablehook",
+                        lambda u: sys.stderr.write(f"Exception ignored: {u.exc_value!r}\n"))
+    monkeypatch.setattr(train_cli, "run", lambda args: _HalfBuilt())
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "checkpoint.npz").write_bytes(b"")   # the hint needs a saved run
+    assert main(["train", "--out", str(run)]) == 130
+    err = capsys.readouterr().err.strip().splitlines()
+    assert any("AttributeError" in line for line in err)   # it was finalised, and first
+    assert err[-2:] == ["walter: interrupted", "walter train: the run is saved; continue it "
+                        f"with: {command('train', '--resume', str(run))}"]

@@ -11,6 +11,7 @@ continue) follows ``walter: interrupted``.
 """
 from __future__ import annotations
 
+import gc
 import importlib
 import os
 import sys
@@ -50,22 +51,35 @@ def main(argv: list[str] | None = None) -> int:
     os.environ.setdefault("MUJOCO_GL", "egl")
     parser = build_parser()
     args = parser.parse_args(argv)
+    interrupted = False
     try:
         status = args.func(args)
     except KeyboardInterrupt:
-        sys.stderr.write("walter: interrupted\n")
-        hint = getattr(importlib.import_module(COMMANDS[args.command]), "on_interrupt", None)
-        line = hint(args) if hint is not None else None
-        if line:
-            sys.stderr.write(f"walter {args.command}: {line}\n")
-        return 130
+        interrupted = True
     except UserError as exc:  # bad input: one line; anything else is a bug with a traceback
         if os.environ.get("WALTER_DEBUG"):
             raise
         msg = " ".join(str(exc).split())
         sys.stderr.write(f"walter {args.command}: error: {msg}\n")
         return 2
+    if interrupted:
+        return _interrupted(args)
     return int(status or 0)
+
+
+def _interrupted(args) -> int:
+    """The last words after Ctrl-C / SIGTERM, outside the ``except`` block: by now the
+    interrupt's traceback is gone, and ``gc.collect()`` finalises what the interrupted
+    code left half-built (e.g. a rerun ``RecordingStream`` whose ``__init__`` the signal
+    cut short, whose ``__del__`` complains), so the resume line stays the last one."""
+    gc.collect()
+    sys.stderr.write("walter: interrupted\n")
+    hint = getattr(importlib.import_module(COMMANDS[args.command]), "on_interrupt", None)
+    line = hint(args) if hint is not None else None
+    if line:
+        sys.stderr.write(f"walter {args.command}: {line}\n")
+    sys.stderr.flush()
+    return 130
 
 
 if __name__ == "__main__":
