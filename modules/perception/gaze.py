@@ -163,34 +163,29 @@ class UncertaintyGaze(GazeScheduler):
         names = list(names)
         if not names:
             raise ValueError("names=[]: need at least one active module")
-        samples = self._samples(names, trackers, state_fn, rng)
-        means = {n: int(np.asarray(state_fn[n](trackers[n].estimate()[None]))[0]) for n in names}
-        self.last_losses = eq11_losses({n: q_tables[n] for n in names}, samples, means,
-                                       expectation=self.expectation)
+        samples = {n: np.asarray(state_fn[n](trackers[n].sample(rng, self.n_samples)), int)
+                   for n in names}
+        self.last_losses = self._losses(names, trackers, {n: q_tables[n] for n in names},
+                                        state_fn, samples, true_states)
         return names[_argmax_random([self.last_losses[n] for n in names], rng)]
 
-    def _samples(self, names, trackers, state_fn, rng) -> dict[str, np.ndarray]:
-        """{name: (n_samples,) int} sampled belief states, in the order of ``names``."""
-        return {n: np.asarray(state_fn[n](trackers[n].sample(rng, self.n_samples)), int)
-                for n in names}
+    def _losses(self, names, trackers, q_tables, state_fn, samples, true_states):
+        """{name: loss_b} from the belief samples (Eq. 11)."""
+        means = {n: int(np.asarray(state_fn[n](trackers[n].estimate()[None]))[0]) for n in names}
+        return eq11_losses(q_tables, samples, means, expectation=self.expectation)
 
 
 class ClairvoyantGaze(UncertaintyGaze):
-    """Yardstick, not a model: Eq. 11 priced with each module's TRUE state (module docstring)."""
+    """Yardstick, not a model: Eq. 11 priced with each module's TRUE state (module docstring);
+    Q_i^E is always the sample mean (``expectation`` is not used)."""
     name = "clairvoyant"
     needs_truth = True
 
-    def choose(self, names, trackers, q_tables, state_fn, rng, true_states=None) -> str:
-        """As Eq. 11's, with Q_i^E always the sample mean (``expectation`` is not used)."""
-        names = list(names)
-        if not names:
-            raise ValueError("names=[]: need at least one active module")
+    def _losses(self, names, trackers, q_tables, state_fn, samples, true_states):
         if true_states is None or any(n not in true_states for n in names):
             raise ValueError("true_states: clairvoyant gaze needs every active module's true "
                              "state (privileged perception)")
-        samples = self._samples(names, trackers, state_fn, rng)
-        self.last_losses = realised_losses({n: q_tables[n] for n in names}, samples, true_states)
-        return names[_argmax_random([self.last_losses[n] for n in names], rng)]
+        return realised_losses(q_tables, samples, true_states)
 
 
 class RoundRobinGaze(GazeScheduler):

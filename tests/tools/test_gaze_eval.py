@@ -161,7 +161,7 @@ def test_eq11_prices_the_learned_tables_and_the_walker_acts_on_the_raw_ones(tmp_
     tables = load_policy(d)
     assert tables.q == pytest.approx(q) and tables.visits == pytest.approx(visits)
     assert tables.priced(20) == pytest.approx(learned_tables(q, visits, 20))
-    assert tables.priced(0) is tables.q
+    assert tables.priced(0) == pytest.approx(q)
     assert PolicyTables(q).priced(20) is q   # no visits table: priced raw
     # action 3 is the raw tables' best everywhere, action 0 the priced tables'
     raw = np.zeros((3, 441, 5))

@@ -146,7 +146,7 @@ class PolicyTables:
 
     def priced(self, min_visits: int) -> np.ndarray:
         """The tables Eq. 11 prices (``modules.perception.gaze.learned_tables``)."""
-        if self.visits is None or min_visits == 0:
+        if self.visits is None:
             return self.q
         return learned_tables(self.q, self.visits, min_visits)
 
@@ -232,17 +232,15 @@ class FixedPolicy:
 class GazeEvaluator:
     """One environment (``EpisodeRunner``); plays evaluation episodes with fixed Q tables."""
 
-    def __init__(self, cfg: EvalGazeConfig, tables: PolicyTables | np.ndarray):
+    def __init__(self, cfg: EvalGazeConfig, tables: PolicyTables):
         from scenes.task import TaskConfig  # noqa: PLC0415
 
         self.cfg = cfg
         self.use(tables)
         self.runner = EpisodeRunner(cfg.scene, TaskConfig(episode_steps=cfg.episode_steps))
 
-    def use(self, tables: PolicyTables | np.ndarray) -> None:
-        """Evaluate these tables from now on (a bare (3, 441, 5) Q array: priced raw)."""
-        if not isinstance(tables, PolicyTables):
-            tables = PolicyTables(np.asarray(tables, float))
+    def use(self, tables: PolicyTables) -> None:
+        """Evaluate these tables from now on."""
         self.policy = FixedPolicy(tables.q, self.cfg.tau, tables.priced(self.cfg.min_visits))
 
     def close(self) -> None:
@@ -322,21 +320,20 @@ def summarise(rows: dict, cfg: EvalGazeConfig) -> dict:
     return {label: _block(rows, cfg, label) for label, _, _ in cfg.levels()}
 
 
-def evaluate(cfg: EvalGazeConfig, out: Path, *, q: PolicyTables | np.ndarray | None = None,
+def evaluate(cfg: EvalGazeConfig, out: Path, *, tables: PolicyTables | None = None,
              policy: str | None = None, policies: dict[str, PolicyTables] | None = None,
              show_progress: bool = True) -> dict:
     """Run the comparison and write gaze.json, fig3b.png, fixations.png; returns gaze.json.
 
-    policies: {run name: ``PolicyTables``}, evaluated on the same scenes; or q (one set,
-    named policy; a bare (3, 441, 5) Q array is priced raw); neither: train one first
-    (``train_policy``).
+    policies: {run name: ``PolicyTables``}, evaluated on the same scenes; or tables (one
+    set, named policy); neither: train one first (``train_policy``).
     """
     from tools.figures import gaze as gaze_figures  # noqa: PLC0415
 
     if policies is None:
-        if q is None:
-            q, policy = train_policy(cfg, out), str(out / "policy")
-        policies = {policy or "policy": q}
+        if tables is None:
+            tables, policy = train_policy(cfg, out), str(out / "policy")
+        policies = {policy or "policy": tables}
     levels = cfg.levels()
     ev = GazeEvaluator(cfg, next(iter(policies.values())))
     rows = {name: {(lab, g): [] for lab, _, _ in levels for g in cfg.schedulers}
@@ -345,8 +342,8 @@ def evaluate(cfg: EvalGazeConfig, out: Path, *, q: PolicyTables | np.ndarray | N
     try:
         with tqdm(total=total, desc="eval-gaze", unit="ep", disable=not show_progress,
                   file=sys.stderr, dynamic_ncols=True) as bar:
-            for name, q_run in policies.items():
-                ev.use(q_run)
+            for name, run_tables in policies.items():
+                ev.use(run_tables)
                 for seed in cfg.seeds:
                     for e in range(cfg.episodes):
                         for lab, noise, growth in levels:

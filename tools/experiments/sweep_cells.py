@@ -184,9 +184,9 @@ def _eval_gaze_run(cfg, extras: dict, out: Path, resume: bool) -> None:
 
     _, evaluate, load_policy = _eval_gaze_impl()
     policy = extras.get("policy")
-    q = load_policy(policy) if policy is not None else None   # on the worker's file system
+    tables = load_policy(policy) if policy is not None else None  # on the worker's file system
     with wio.open_run_dir(out) as run_dir:
-        evaluate(cfg, run_dir.path, q=q, policy=policy, show_progress=False)
+        evaluate(cfg, run_dir.path, tables=tables, policy=policy, show_progress=False)
 
 
 def _eval_gaze_metrics(out: Path) -> dict[str, float | None]:

@@ -69,8 +69,7 @@ def _paired_panel(ax, summary: dict) -> None:
     95% CI (bars, coloured by x, hatched for C - x), each policy's mean (dots)."""
     res = summary["results"]
     levels = list(res)
-    first = res[levels[0]]   # gaze.json from before a pair existed lacks its key
-    pairs = [(r, s) for r, s in paired_columns(first) if pair_key(r) in first[s]]
+    pairs = paired_columns(res[levels[0]])
     x = np.arange(len(levels))
     width = 0.8 / max(len(pairs), 1)
     per_policy = summary.get("per_policy", {})
