@@ -23,6 +23,7 @@ import functools
 
 import numpy as np
 
+from modules.constants import MODULES
 from modules.frames import wrap_angle
 
 
@@ -80,7 +81,8 @@ def _cached(edges_fn, config) -> np.ndarray:
 
 def _bin(x: np.ndarray, edges: np.ndarray) -> np.ndarray:
     """Left-closed bin index of x in edges (n+1,), clamped to 0..n-1."""
-    return np.clip(np.searchsorted(edges, x, side="right") - 1, 0, len(edges) - 2)
+    # np.minimum(np.maximum()) = np.clip for ints, at half its call overhead
+    return np.minimum(np.maximum(np.searchsorted(edges, x, side="right") - 1, 0), len(edges) - 2)
 
 
 def distance_edges(config: ObjectBinsConfig = ObjectBinsConfig()) -> np.ndarray:
@@ -151,6 +153,55 @@ def module_state(name: str, value) -> int:
     if name == "walkway":
         return int(walkway_state(value[0], value[1]))
     return int(object_state(value[0], value[1]))
+
+
+def module_states(values) -> np.ndarray:
+    """States (..., 3) int of every module at once from values (..., 3, 2) in ``MODULES``
+    order (litter, obstacle: [distance_m, angle_rad]; walkway: [offset_m, heading_rad]):
+    ``module_state`` of each, vectorised over any leading axes, default bins (one pass of
+    searchsorted per coordinate: the hot path of perception's Eq. 11 samples)."""
+    v = np.asarray(values, float)
+    if v.shape[-2:] != (len(MODULES), 2):
+        raise ValueError(f"values shape {v.shape}: must end in ({len(MODULES)}, 2)")
+    if np.isnan(v).any():
+        raise ValueError("values contain NaN: discretise only seen measurements")
+    dist, angle_e, offset_e, heading_e = _default_edges()
+    angle = wrap_angle(v[..., 1])
+    out = np.empty(v.shape[:-1], int)
+    n = len(dist) - 1
+    out[..., _OBJECTS] = (_bin(np.maximum(v[..., _OBJECTS, 0], 0.0), dist) * n
+                          + _bin(angle[..., _OBJECTS], angle_e))
+    heading = angle[..., _WALKWAY]
+    heading = np.where(heading == np.pi, -np.pi, heading)   # +pi is bin 0's -pi
+    out[..., _WALKWAY] = (_bin(v[..., _WALKWAY, 0], offset_e) * (len(offset_e) - 1)
+                          + _bin(heading, heading_e))
+    return out
+
+
+_OBJECTS, _WALKWAY = slice(0, 2), MODULES.index("walkway")
+assert MODULES[_OBJECTS] == ("litter", "obstacle") and _WALKWAY == 2
+
+
+@functools.lru_cache(maxsize=1)
+def _default_edges() -> tuple[np.ndarray, ...]:
+    """(distance, angle, offset, heading) edges of the default bins, read-only."""
+    return (_cached(distance_edges, ObjectBinsConfig()), _cached(angle_edges, ObjectBinsConfig()),
+            _cached(offset_edges, WalkwayBinsConfig()), _cached(heading_edges, WalkwayBinsConfig()))
+
+
+def state_bin_distance(states_a, states_b, n_bins: int = 21) -> np.ndarray:
+    """Chebyshev distance in bins (..., 3) int between two arrays of module states (..., 3)
+    in ``MODULES`` order: max(|first bin difference|, |second bin difference|), where the
+    walkway's heading bins wrap (bins 0 and n_bins-1 are neighbours); 0 = same state."""
+    a, b = np.asarray(states_a), np.asarray(states_b)
+    if a.shape != b.shape or a.shape[-1:] != (len(MODULES),):
+        raise ValueError(f"states shapes {a.shape}, {b.shape}: must be equal and end in "
+                         f"{len(MODULES)}")
+    (fa, sa), (fb, sb) = split_state(a, n_bins), split_state(b, n_bins)
+    second = np.abs(sa - sb)
+    w = MODULES.index("walkway")
+    second[..., w] = np.minimum(second[..., w], n_bins - second[..., w])
+    return np.maximum(np.abs(fa - fb), second)
 
 
 def split_state(state, n_bins: int = 21) -> tuple[np.ndarray, np.ndarray]:

@@ -27,7 +27,7 @@ from __future__ import annotations
 import numpy as np
 
 from modules.constants import MODULES
-from modules.discretize import angle_edges, distance_edges, heading_edges, offset_edges
+from modules.discretize import module_states
 from modules.frames import ground_to_world, wrap_angle
 from modules.perception.core import (OBJECT_CENTRE_Z_M, PerceptionConfig, PerceptionStep,
                                      nearest_in_field, peripheral_target)
@@ -43,31 +43,11 @@ assert MODULES[_OBJ] == ("litter", "obstacle") and _W == 2  # slots: objects, th
 _EYE = np.eye(2)
 
 
-_DIST, _ANGLE = distance_edges(), angle_edges()
-_OFFSET, _HEADING = offset_edges(), heading_edges()
-
-
-def _bins(x: np.ndarray, edges: np.ndarray) -> np.ndarray:
-    """``modules.discretize._bin``: left-closed bin index of x in edges, clamped."""
-    return np.minimum(np.maximum(np.searchsorted(edges, x, side="right") - 1, 0), len(edges) - 2)
-
-
 def _states(samples: np.ndarray) -> np.ndarray:
-    """(..., 3, n, 2) per-module values (distance, angle) / (offset, heading) → states:
-    ``modules.discretize.object_state`` / ``walkway_state`` (default bins, the modules'
-    ``STATE_FN``) in one pass over all modules (tests/modules/test_perception_batch.py)."""
-    if np.isnan(samples).any():
-        raise ValueError("samples contain NaN: discretise only seen measurements")
-    angle = wrap_angle(samples[..., 1])
-    n = len(_DIST) - 1
-    out = np.empty(samples.shape[:-1], int)
-    out[..., _OBJ, :] = (_bins(np.maximum(samples[..., _OBJ, :, 0], 0.0), _DIST) * n
-                         + _bins(angle[..., _OBJ, :], _ANGLE))
-    heading = angle[..., _W, :]
-    heading = np.where(heading == np.pi, -np.pi, heading)   # +pi is bin 0's -pi
-    out[..., _W, :] = (_bins(samples[..., _W, :, 0], _OFFSET) * (len(_OFFSET) - 1)
-                       + _bins(heading, _HEADING))
-    return out
+    """(..., 3, n, 2) per-module values (distance, angle) / (offset, heading) → states (..., 3,
+    n): ``modules.discretize.module_states`` (default bins, the modules' ``STATE_FN``) over
+    the sample axis."""
+    return np.swapaxes(module_states(np.swapaxes(samples, -3, -2)), -1, -2)
 
 
 def _max_last(x: np.ndarray) -> np.ndarray:
@@ -105,6 +85,19 @@ class BatchStep:
         self.fixated = fixated
         """(B,) module index fixated per run (MODULES order), -1 for none (truth mode)."""
         self._owner, self._extras = owner, extras
+
+    @property
+    def eq11_losses(self) -> np.ndarray | None:
+        """(B, 3) Eq. 11's loss_b of each module this step (nan where inactive), or None
+        (not a sampling scheduler)."""
+        return self._extras.get("eq11_losses")
+
+    @property
+    def realised_losses(self) -> np.ndarray | None:
+        """(B, 3) the clairvoyant's realised loss*_b of the same belief samples (nan where
+        inactive), or None (privileged mode with a sampling scheduler only). Where beliefs
+        are calibrated, its mean over steps equals ``eq11_losses``' (expectation="samples")."""
+        return self._extras.get("realised_losses")
 
     def record(self, b: int, pose_world=None) -> PerceptionStep:
         """Run b's ``PerceptionStep``; pose_world (xy (2,), heading) fills target_world_xyz."""
@@ -251,9 +244,10 @@ class PerceptionBatch:
             self._objects = objects
         if self.mode == "truth":
             return BatchStep(self, np.full(self.B, -1), {})
-        losses = None
+        losses = eq11 = realised = None
         if self.config.gaze in SAMPLING_GAZE_NAMES:
-            fixated, losses = self._choose_uncertainty(q, self.config.gaze in TRUTH_GAZE_NAMES)
+            fixated, losses, eq11, realised = self._choose_uncertainty(
+                q, self.config.gaze in TRUTH_GAZE_NAMES)
         elif self.config.gaze == "round-robin":
             fixated = np.array([n[t % len(n)] for n, t in zip(self._names, self._turn.tolist())])
             self._turn += 1
@@ -261,7 +255,7 @@ class PerceptionBatch:
             fixated = np.array([n[int(rng.integers(len(n)))] for n, rng in
                                 zip(self._names, self.rngs)])
         rows = np.arange(self.B)
-        extras = {"losses": losses}
+        extras = {"losses": losses, "eq11_losses": eq11, "realised_losses": realised}
         if self.renders:
             seen, fuses, z, cov, searched, targets, extras["measurement"] = self._look(
                 fixated, render_fn)
@@ -397,9 +391,12 @@ class PerceptionBatch:
         return normals, swaps
 
     def _choose_uncertainty(self, q: np.ndarray, clairvoyant: bool = False):
-        """Eq. 11 losses (B, 3) (-inf where inactive) and the fixated module per run;
-        ``clairvoyant``: the yardstick's losses, priced with the true states
-        (``modules.perception.gaze.realised_losses``)."""
+        """(fixated module per run, the scheduler's losses (B, 3) (-inf where inactive), Eq.
+        11's losses (B, 3), and — privileged mode only, else None — the clairvoyant's
+        realised losses*_b (B, 3) of the same belief samples; nan where inactive).
+        ``clairvoyant``: fixate by the realised losses (the yardstick,
+        ``modules.perception.gaze.realised_losses``), else by Eq. 11's. Both come from the
+        same draws, so computing both changes nothing."""
         normals, swaps = self._draw_samples()
         chol = np.linalg.cholesky(self.P + 1e-12 * _EYE)
         pts = self.x[:, :, None, :] + np.matmul(normals, np.swapaxes(chol, -1, -2))
@@ -411,27 +408,30 @@ class PerceptionBatch:
         samples = _states(vals)                                         # (B, 3, n)
         rows = np.arange(self.B)[:, None, None]
         per_sample = q[rows, np.arange(3)[None, :, None], samples]       # (B, 3, n, 5)
-        if self.config.expectation == "samples" or clairvoyant:
-            q_e = per_sample.mean(axis=2)
-        else:
-            q_e = q[np.arange(self.B)[:, None], np.arange(3)[None], self._mean_states()]
-        q_e = np.where(self.active[..., None], q_e, 0.0)
-        total = q_e.sum(axis=1)                                         # (B, 5)
-        if clairvoyant:
+        q_sample = np.where(self.active[..., None], per_sample.mean(axis=2), 0.0)
+        realised = None
+        if not self.renders:   # the truth of this step is known (privileged)
+            total = q_sample.sum(axis=1)                                # (B, 5)
             true_states = _states(np.where(self.active[..., None], self._truth, 0.0)[:, :, None, :])
-            row = q[rows[..., 0], np.arange(3)[None], true_states[..., 0]] + (total[:, None] - q_e)
+            row = q[rows[..., 0], np.arange(3)[None], true_states[..., 0]] + (total[:, None] - q_sample)
             a_e = np.argmax(total, axis=1)
             lost = row.max(axis=2) - row[np.arange(self.B), :, a_e]
-            losses = np.where(self.active, lost, -np.inf)
+            realised = np.where(self.active, lost, np.nan)
+        if self.config.expectation == "samples":
+            q_e = q_sample
         else:
-            baseline = total.max(axis=1)
-            best = _max_last(per_sample + (total[:, None] - q_e)[:, :, None, :])
-            losses = np.where(self.active, best.mean(axis=2) - baseline[:, None], -np.inf)
+            q_e = q[np.arange(self.B)[:, None], np.arange(3)[None], self._mean_states()]
+            q_e = np.where(self.active[..., None], q_e, 0.0)
+        total = q_e.sum(axis=1)
+        baseline = total.max(axis=1)
+        best = _max_last(per_sample + (total[:, None] - q_e)[:, :, None, :])
+        eq11 = np.where(self.active, best.mean(axis=2) - baseline[:, None], np.nan)
+        losses = np.where(self.active, realised if clairvoyant else eq11, -np.inf)
         top = losses >= losses.max(axis=1, keepdims=True) - _TIE_TOL
         fixated = np.argmax(top, axis=1)
         for b in np.flatnonzero(top.sum(axis=1) > 1):   # ties: the scalar gaze's rng.choice
             fixated[b] = int(self.rngs[b].choice(np.flatnonzero(top[b])))
-        return fixated, losses
+        return fixated, losses, eq11, realised
 
     def _mean_states(self) -> np.ndarray:
         """(B, 3) states of the belief means (``Perception.states``), -1 where inactive."""

@@ -89,3 +89,32 @@ def test_custom_bins_and_split_state_range():
     assert dz.object_state(np.inf, 1.0, cfg) == 24
     with pytest.raises(ValueError, match="state"):
         dz.split_state(441)
+
+
+def test_module_states_discretises_every_module_as_module_state():
+    from modules.constants import MODULES
+    from modules.discretize import module_state, module_states
+    rng = np.random.default_rng(3)
+    values = np.stack([np.c_[rng.uniform(0, 30, 50), rng.uniform(-np.pi, np.pi, 50)],
+                       np.c_[rng.uniform(0, 30, 50), rng.uniform(-1, 1, 50)],
+                       np.c_[rng.uniform(-3, 3, 50), rng.uniform(-np.pi, np.pi, 50)]], axis=1)
+    values[0, 1] = [np.inf, 0.0]   # no obstacle: the far bin, straight ahead
+    got = module_states(values.reshape(5, 10, 3, 2)).reshape(50, 3)
+    want = [[module_state(m, v[i]) for i, m in enumerate(MODULES)] for v in values]
+    assert got.tolist() == want
+    # hand-computed: obstacle at inf straight ahead = last distance bin, centre angle bin
+    assert got[0, 1] == 20 * 21 + 10
+    with pytest.raises(ValueError, match=r"must end in \(3, 2\)"):
+        module_states(np.zeros((4, 2)))
+
+
+def test_state_bin_distance_is_chebyshev_with_the_walkway_heading_wrapping():
+    from modules.discretize import state_bin_distance
+    a = np.array([[0 * 21 + 10, 5 * 21 + 0, 10 * 21 + 0]])
+    b = np.array([[2 * 21 + 11, 5 * 21 + 20, 11 * 21 + 20]])
+    # litter: (2, 1) -> 2; obstacle angle 0 vs 20 does not wrap -> 20; walkway heading
+    # 0 vs 20 wraps to 1, offset 1 -> 1
+    assert state_bin_distance(a, b).tolist() == [[2, 20, 1]]
+    assert state_bin_distance(a, a).tolist() == [[0, 0, 0]]
+    with pytest.raises(ValueError, match="must be equal"):
+        state_bin_distance(a, b[:, :2])

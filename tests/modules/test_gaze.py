@@ -187,3 +187,18 @@ def test_make_gaze_names():
     with pytest.raises(ValueError, match="gaze='fovea': must be one of uncertainty, round-robin, "
                                          "random, clairvoyant"):
         make_gaze("fovea")
+
+
+def test_realised_losses_average_to_eq11_when_the_truth_follows_the_belief():
+    # E_{s* ~ belief}[loss*_b(s*)] = E_k[max_a(...)] - sum_i Q_i^E(a_E) = Eq. 11's loss_b:
+    # with s* running over the belief's own samples the two agree exactly (calibration)
+    from modules.perception.gaze import eq11_losses, realised_losses
+    rng = np.random.default_rng(5)
+    q = {m: rng.normal(0, 1, (441, 5)) for m in ("litter", "obstacle", "walkway")}
+    samples = {m: rng.integers(0, 441, 16) for m in q}
+    eq11 = eq11_losses(q, samples)
+    for b in q:
+        realised = [realised_losses(q, samples, {**{m: 0 for m in q}, b: int(s)})[b]
+                    for s in samples[b]]
+        assert np.mean(realised) == pytest.approx(eq11[b], abs=1e-12)
+        assert eq11[b] > 0

@@ -168,3 +168,31 @@ def test_the_batch_starts_every_episode_lost_and_finds_its_targets_by_looking():
                 first.setdefault((b, r.fixated), r.outcome)
         batch.predict_motion(np.radians(np.asarray(ACTIONS_DEG)[actions[step]]), 0.39)
     assert len(first) >= len(ACTIVE) and set(first.values()) == {"acquired"}
+
+
+def test_each_sampling_scheduler_reports_both_eq11_and_realised_losses():
+    # step 0: every tracker starts lost, so uncertainty and clairvoyant gaze draw the same
+    # belief samples; each reports the other's choice values besides its own
+    truths, _, objects = _truths(1)
+    q = np.random.default_rng(2).uniform(0, 10, (len(ACTIVE), 3, 441, 5))
+    active = np.array([[m in a for m in MODULES] for a in ACTIVE])
+    steps = {}
+    for gaze in ("uncertainty", "clairvoyant"):
+        batch = PerceptionBatch(PerceptionConfig(mode="privileged", gaze=gaze),
+                                [np.random.default_rng(100 + b) for b in range(len(ACTIVE))])
+        batch.reset(active, truths[0])
+        steps[gaze] = batch.step(q, truth=truths[0], objects=objects[0])
+    u, c = steps["uncertainty"], steps["clairvoyant"]
+    for b in range(len(ACTIVE)):
+        for i in np.flatnonzero(active[b]):
+            assert u.eq11_losses[b, i] == u.record(b).losses[MODULES[i]]
+            assert c.realised_losses[b, i] == c.record(b).losses[MODULES[i]]
+            assert u.realised_losses[b, i] == c.realised_losses[b, i]
+            assert u.eq11_losses[b, i] == c.eq11_losses[b, i]
+        assert np.isnan(u.eq11_losses[b, ~active[b]]).all()
+    assert np.nanmax(u.eq11_losses) > 0 and np.nanmax(c.realised_losses) > 0
+    rr = PerceptionBatch(PerceptionConfig(mode="privileged", gaze="round-robin"),
+                         [np.random.default_rng(b) for b in range(len(ACTIVE))])
+    rr.reset(active, truths[0])
+    step = rr.step(q, truth=truths[0], objects=objects[0])
+    assert step.eq11_losses is None and step.realised_losses is None

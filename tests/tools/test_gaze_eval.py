@@ -40,6 +40,12 @@ def test_eval_gaze_tiny_run(tmp_path, capsys):
                 assert set(entry[k]) == {"mean", "ci95"} and np.isfinite(entry[k]["mean"])
             assert entry["n_episodes"] == 4  # 2 policies x 2 seeds x 1 episode, pooled
             assert sum(entry["fixation_share"].values()) == pytest.approx(1.0)
+            assert all(0.0 <= v <= 1.0 for v in entry["state_error_share"].values())
+            assert set(entry["state_error_share"]) == {"litter", "obstacle", "walkway"}
+            # Eq. 11 vs realised losses: only where belief samples were drawn (privileged)
+            assert ("loss_calibration" in entry) == (sched == "uncertainty")
+            for c in entry.get("loss_calibration", {}).values():
+                assert c["eq11"] >= 0 and c["realised"] >= 0
             for run in summary["per_policy"]:
                 assert summary["per_policy"][run][level][sched]["n_episodes"] == 2
         # 12 steps over 3 modules in turn: exactly a third each
@@ -102,7 +108,35 @@ def _episode(r):
     """One episode's metrics row with reward per step r (what summarise pairs)."""
     return {"reward_per_step": r, "litter_per_episode": 1.0, "obstacle_hits_per_episode": 0.0,
             "on_walkway_fraction": 1.0, "fixations": {"litter": 1, "obstacle": 1, "walkway": 1},
+            "state_errors": {"litter": 0.0, "obstacle": 1 / 3, "walkway": 1.0}, "gaze_losses": {},
+            "bins_off": {"litter": 0.0, "obstacle": 1 / 3, "walkway": 2.0},
             "steps": 3}
+
+
+def test_state_error_share_is_pooled_over_steps_and_printed():
+    from tools.cli.eval_gaze import format_table
+    from tools.experiments.eval_gaze import EvalGazeConfig, summarise
+    cfg = EvalGazeConfig(growth=(1.0,), schedulers=("uncertainty", "round-robin"))
+    long = {**_episode(1.0), "steps": 6, "fixations": {"litter": 6, "obstacle": 0, "walkway": 0},
+            "state_errors": {"litter": 0.5, "obstacle": 0.0, "walkway": 0.0},
+            "bins_off": {"litter": 1.0, "obstacle": 0.0, "walkway": 0.0}}
+    rows = {("1", "uncertainty"): [_episode(1.0), long], ("1", "round-robin"): [_episode(1.0)] * 2}
+    block = summarise(rows, cfg)["1"]
+    # 3 steps (0, 1, 3 wrong) + 6 steps (3, 0, 0 wrong) = 3/9, 1/9, 3/9
+    assert block["uncertainty"]["state_error_share"] == pytest.approx(
+        {"litter": 3 / 9, "obstacle": 1 / 9, "walkway": 3 / 9})
+    # 3 steps (0, 1, 6 bins off) + 6 steps (6, 0, 0) = 6/9, 1/9, 6/9
+    assert block["uncertainty"]["state_bins_off"] == pytest.approx(
+        {"litter": 6 / 9, "obstacle": 1 / 9, "walkway": 6 / 9})
+    assert block["uncertainty"]["fixation_share"] == pytest.approx(
+        {"litter": 7 / 9, "obstacle": 1 / 9, "walkway": 1 / 9})
+    text = format_table({"results": summarise(rows, cfg), "swept": "growth", "policies": ["a"]})
+    lines = text.splitlines()
+    assert "belief state wrong" in lines[-4] and "litter / obstacle / walkway" in lines[-4]
+    assert lines[-3].split() == ["growth", "scheduler", "fixated", "wrong", "state", "bins", "off"]
+    assert lines[-2].split() == ["1", "uncertainty", "0.78", "/", "0.11", "/", "0.11",
+                                 "0.33", "/", "0.11", "/", "0.33", "0.67", "/", "0.11", "/", "0.67"]
+    assert lines[-1].split()[:2] == ["1", "round-robin"]
 
 
 def test_summarise_pairs_every_scheduler_with_uncertainty_and_clairvoyant():

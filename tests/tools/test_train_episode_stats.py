@@ -1,5 +1,6 @@
 """Per-episode behaviour metrics of the training loop, on a hand-made layout (no MuJoCo)."""
 import numpy as np
+import pytest
 
 from scenes.kinematic import StepOutcome
 from scenes.layout import generate_layout, LayoutConfig
@@ -45,3 +46,39 @@ def test_no_obstacle_near_gives_no_fraction():
     row = stats.row(0, 0)
     assert row["obstacles_passed_near"] == 0 and row["obstacle_hit_fraction"] is None
     assert row["fixation_shares"] == {"none": 1.0}
+
+
+def test_state_error_shares_count_steps_acting_on_a_wrong_belief_state():
+    from modules.discretize import module_states
+    layout = generate_layout(LayoutConfig(), np.random.default_rng(2))
+    stats = EpisodeStats([("obstacle", "walkway")], [layout])
+    truth = np.array([[[5.0, 0.0], [3.0, 0.1], [0.0, 0.0]]])
+    right = module_states(truth)                       # (1, 3)
+    path = np.zeros((2, 2))
+    n = len(layout.obstacle_xy)
+    for obstacle_state, walkway_state in [(right[0, 1], right[0, 2] + 1),
+                                          (right[0, 1] + 21, right[0, 2] + 1),
+                                          (right[0, 1], right[0, 2]),
+                                          (right[0, 1], right[0, 2])]:
+        states = np.array([[-1, obstacle_state, walkway_state]])   # litter inactive
+        stats.add(_outcome(path, [], n), np.array([1]), states, truth)
+    row = stats.row(0, 0)
+    assert row["state_error_shares"] == {"obstacle": 0.25, "walkway": 0.5}
+    assert row["state_bins_off"] == {"obstacle": 0.25, "walkway": 0.5}   # one bin each time
+
+
+def test_gaze_losses_sum_only_where_both_are_known():
+    layout = generate_layout(LayoutConfig(), np.random.default_rng(4))
+    stats = EpisodeStats([("litter", "obstacle")], [layout])
+    n = len(layout.obstacle_xy)
+    path = np.zeros((2, 2))
+    stats.add(_outcome(path, [], n), np.array([0]), None, None,
+              np.array([[0.2, 0.4, np.nan]]), np.array([[0.1, 0.0, np.nan]]))
+    stats.add(_outcome(path, [], n), np.array([1]), None, None,
+              np.array([[0.4, 0.2, np.nan]]), np.array([[0.3, 1.0, np.nan]]))
+    stats.add(_outcome(path, [], n), np.array([1]))   # round-robin: no losses
+    row = stats.row(0, 0)
+    assert row["gaze_losses"] == {
+        "litter": {"steps": 2, "eq11_sum": pytest.approx(0.6), "realised_sum": pytest.approx(0.4)},
+        "obstacle": {"steps": 2, "eq11_sum": pytest.approx(0.6), "realised_sum": pytest.approx(1.0)}}
+    assert row["state_error_shares"] == {}

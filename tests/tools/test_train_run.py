@@ -45,6 +45,11 @@ def test_outputs_exist_and_summary_has_rows_and_estimates(full_run):
         assert key in row
     assert 2 <= len(row["active"]) <= 3
     assert row["distance_walked_m"] == pytest.approx(30 * 1.3 * 0.3, rel=1e-6)
+    # foveal beliefs: the walker sometimes acts on a wrong state of an active module
+    errors = [e["state_error_shares"] for e in s["episodes"]]
+    assert all(set(err) == set(e["active"]) for err, e in zip(errors, s["episodes"]))
+    assert all(0 <= v <= 1 for err in errors for v in err.values())
+    assert max(v for err in errors for v in err.values()) > 0
     for m in ("litter", "obstacle", "walkway"):
         block = s["reward_estimates"][m]
         assert {"normalised_rms_error", "mean_estimate_on_paid", "configured_reward",
@@ -54,6 +59,13 @@ def test_outputs_exist_and_summary_has_rows_and_estimates(full_run):
     rec = read_rrd(full_run / "run.rrd")
     paths = rec.entity_paths()
     assert any(p.startswith("/episode/") for p in paths)
+
+
+def test_truth_perception_never_acts_on_a_wrong_state(tmp_path):
+    s = train(_cfg(perception="truth", episodes=2), tmp_path, show_progress=False)
+    for e in s["episodes"]:
+        assert e["state_error_shares"] == {m: 0.0 for m in e["active"]}
+        assert e["state_bins_off"] == {m: 0.0 for m in e["active"]}
 
 
 def test_same_seed_gives_identical_summary(full_run, tmp_path):

@@ -2,6 +2,7 @@
 the experiment is ``tools.experiments.eval_gaze``."""
 from __future__ import annotations
 
+from modules.constants import MODULES
 from tools.cli.args import add_dataclass_args, dataclass_from_args
 from tools.cli.hints import command, next_commands
 from tools.experiments.eval_gaze import DEFAULT_OUT, EvalGazeConfig, pair_key, paired_columns
@@ -87,4 +88,31 @@ def format_table(summary: dict) -> str:
             lines.append(title)
         lines.append(head)
         lines += [_row(level, block, scheds) for level, block in table.items()]
+    lines += _shares_table(summary)
     return "\n".join(lines)
+
+
+def _shares_table(summary: dict) -> list[str]:
+    """Pooled per level and scheduler: the share of steps each module was fixated, the share
+    whose action came from a wrong belief state of that module, the mean bin distance of
+    that state from the true one, and (privileged, sampling schedulers) Eq. 11's mean loss :
+    the clairvoyant's realised one."""
+    res = summary["results"]
+    names = " / ".join(MODULES)
+    calib = any("loss_calibration" in e for b in res.values() for e in b.values())
+    lines = [f"fixated / belief state wrong / bins off{' / loss Eq. 11 : realised' if calib else ''}"
+             f" (pooled, per module: {names})",
+             f"{summary['swept']:>8}  {'scheduler':<12}  {'fixated':<18}  {'wrong state':<18}"
+             f"  {'bins off':<18}" + ("  loss Eq. 11 : realised" if calib else "")]
+    for level, block in res.items():
+        for sched, e in block.items():
+            fix = " / ".join(f"{e['fixation_share'][m]:.2f}" for m in MODULES)
+            wrong = " / ".join(f"{e['state_error_share'][m]:.2f}" for m in MODULES)
+            off = " / ".join(f"{e['state_bins_off'][m]:.2f}" for m in MODULES)
+            line = f"{level:>8}  {sched:<12}  {fix:<18}  {wrong:<18}  {off:<18}"
+            if "loss_calibration" in e:
+                c = e["loss_calibration"]
+                line += "  " + " / ".join(f"{c[m]['eq11']:.3f} : {c[m]['realised']:.3f}"
+                                          for m in MODULES if m in c)
+            lines.append(line.rstrip())
+    return lines

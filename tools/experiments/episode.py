@@ -20,6 +20,7 @@ from typing import Protocol
 import numpy as np
 
 from modules.constants import MODULES
+from modules.discretize import module_states, state_bin_distance
 from modules.perception import PerceptionConfig, make_perception
 
 
@@ -254,10 +255,11 @@ class EpisodeRunner:
         stats = EpisodeStats([s.active for s in setups], layouts)
         rngs = [s.policy_rng for s in setups]
         records = any(logs) or any(h is not None for h in hooks) or self.on_step is not None
-        ps, states, actions, pose = self._perceive(world, perception, policy, rngs)
+        ps, states, actions, pose, truth = self._perceive(world, perception, policy, rngs)
         for t in range(steps):
             out = world.step(actions)
-            stats.add(out, ps.fixated)
+            stats.add(out, ps.fixated, states, truth, getattr(ps, "eq11_losses", None),
+                      getattr(ps, "realised_losses", None))
             if records:
                 after = world.pose()   # where this step ended, for every run's record
                 rows = [self._record(setups[b], t, ps, pose, after, states, actions, out,
@@ -266,8 +268,8 @@ class EpisodeRunner:
                 for b in np.flatnonzero(logs):  # before the next perception step: its frame
                     sinks[b].log_step(rows[b])  # is still this step's
             perception.predict_motion(np.radians(self.actions_deg[actions]), self.forward_m)
-            next_ps, next_states, next_actions, pose = self._perceive(world, perception,
-                                                                      policy, rngs)
+            next_ps, next_states, next_actions, pose, truth = self._perceive(
+                world, perception, policy, rngs)
             policy.learn(states, actions, out.G, out.rewards, next_states, next_actions)
             ps, states, actions = next_ps, next_states, next_actions
             if records:
@@ -279,14 +281,17 @@ class EpisodeRunner:
         return [stats.row(b, s.episode) for b, s in enumerate(setups)]
 
     def _perceive(self, world, perception, policy, rngs):
+        """One perception step: (step, belief states (B, 3), actions, pose, truth (B, 3, 2)
+        now; rendered perception never reads the truth, the metrics do)."""
         pose = world.pose()
         renders = perception.renders
         q = policy if getattr(perception, "takes_policy", False) else policy.q_batch()
         objects = world.objects() if getattr(perception, "mode", None) == "privileged" else None
-        ps = perception.step(q, truth=None if renders else world.truth(), objects=objects,
+        truth = world.truth()
+        ps = perception.step(q, truth=None if renders else truth, objects=objects,
                              render_fn=world.render_fn if renders else None, pose_world=pose)
         states = perception.states()
-        return ps, states, policy.act(states, rngs), pose
+        return ps, states, policy.act(states, rngs), pose, truth
 
     def _record(self, setup, t, ps, pose, after, states, actions, out, world, perception,
                 policy, b, *, full: bool) -> StepRecord:
@@ -320,8 +325,12 @@ can be compared."""
 class EpisodeStats:
     """Per-episode behaviour metrics of B runs (evaluation only).
 
-    ``add(outcome, fixated)`` after every step (``scenes.kinematic.StepOutcome``, fixated
-    module index per run, -1 none); ``row(b, episode)`` at the end.
+    ``add(outcome, fixated, states, truth)`` after every step (``scenes.kinematic.StepOutcome``,
+    fixated module index per run (-1 none), the belief states (B, 3) the actions were chosen
+    from (-1 inactive) and the ground truth (B, 3, 2) of that moment, and — with a sampling
+    gaze scheduler in privileged mode — Eq. 11's losses (B, 3) and the clairvoyant's
+    realised losses (B, 3) of the same belief samples: ``perception.batch.BatchStep``);
+    ``row(b, episode)`` at the end.
     """
 
     def __init__(self, active, layouts) -> None:
@@ -344,8 +353,14 @@ class EpisodeStats:
         self.path_m = np.zeros(B)
         self.end_xy = self.start_xy.copy()
         self.fixations = np.zeros((B, len(MODULES) + 1), int)   # last column: none
+        self.state_steps = np.zeros((B, len(MODULES)), int)     # steps a module was active
+        self.state_wrong = np.zeros((B, len(MODULES)), int)     # ... acting on a wrong state
+        self.bins_off = np.zeros((B, len(MODULES)), int)        # ... summed bin distance
+        self.loss_steps = np.zeros((B, len(MODULES)), int)      # steps with both losses
+        self.loss_sum = np.zeros((B, len(MODULES)))             # Eq. 11's
+        self.realised_sum = np.zeros((B, len(MODULES)))         # the clairvoyant's
 
-    def add(self, out, fixated) -> None:
+    def add(self, out, fixated, states=None, truth=None, eq11=None, realised=None) -> None:
         self.G += out.G
         self.litter += out.litter_hit.sum(axis=1)
         self.obstacle_steps += out.obstacle_hit.any(axis=1)
@@ -370,6 +385,18 @@ class EpisodeStats:
         self.on_walkway += out.on_walkway
         self.steps += 1
         self.fixations[np.arange(len(fixated)), np.asarray(fixated)] += 1
+        if states is not None:
+            states = np.asarray(states)
+            active = states >= 0
+            self.state_steps += active
+            true = module_states(truth)
+            self.state_wrong += active & (states != true)
+            self.bins_off += state_bin_distance(np.where(active, states, true), true)
+        if eq11 is not None and realised is not None:
+            both = np.isfinite(eq11) & np.isfinite(realised)
+            self.loss_steps += both
+            self.loss_sum += np.where(both, eq11, 0.0)
+            self.realised_sum += np.where(both, realised, 0.0)
 
     def row(self, b: int, episode: int) -> dict:
         near = int(self.near[b].sum())
@@ -387,4 +414,11 @@ class EpisodeStats:
             "net_displacement_m": float(np.linalg.norm(self.end_xy[b] - self.start_xy[b])),
             "fixation_shares": {k: int(c) / n for k, c in
                                 sorted(zip(names, self.fixations[b].tolist())) if c},
+            "state_error_shares": {m: int(w) / int(k) for m, w, k in
+                                   zip(MODULES, self.state_wrong[b], self.state_steps[b]) if k},
+            "state_bins_off": {m: int(d) / int(k) for m, d, k in
+                               zip(MODULES, self.bins_off[b], self.state_steps[b]) if k},
+            "gaze_losses": {m: {"steps": int(k), "eq11_sum": float(u), "realised_sum": float(c)}
+                            for m, k, u, c in zip(MODULES, self.loss_steps[b], self.loss_sum[b],
+                                                  self.realised_sum[b]) if k},
         }

@@ -16,7 +16,13 @@ exact one-step value of a look that Eq. 11 estimates
 (``modules.perception.gaze.ClairvoyantGaze``).
 Outputs: DIR/gaze.json — ``swept``, ``levels``, ``policies``; ``results[level][scheduler]``
 pooled over all policies, ``per_policy[run][level][scheduler]`` each one (metrics
-{mean, ci95}, fixation_share, and the paired differences of reward per step
+{mean, ci95}, fixation_share, state_error_share — per module, the share of steps whose
+action was chosen from a belief state other than the true one —, state_bins_off — per
+module, the mean bin distance between the two (``modules.discretize.state_bin_distance``) —,
+with a sampling
+scheduler in privileged mode loss_calibration — per module, the mean of Eq. 11's loss_b
+and of the clairvoyant's realised loss*_b from the same belief samples —, and the paired
+differences of reward per step
 ``uncertainty_minus_this_reward_per_step``, and with clairvoyant also
 ``clairvoyant_minus_this_reward_per_step``, over the same (policy, scene) pairs);
 per-episode metrics in ``episodes[level][scheduler]`` ordered by policy, seed, episode —,
@@ -273,6 +279,8 @@ class GazeEvaluator:
                 "obstacle_hits_per_episode": row["obstacles_hit"],
                 "on_walkway_fraction": row["on_walkway_fraction"],
                 "fixations": {m: round(shares.get(m, 0.0) * steps) for m in MODULES},
+                "state_errors": row["state_error_shares"], "bins_off": row["state_bins_off"],
+                "gaze_losses": row["gaze_losses"],
                 "steps": steps}
 
 
@@ -303,6 +311,13 @@ def _block(rows: dict, cfg: EvalGazeConfig, label: str) -> dict:
         entry = {k: mean_ci95([e[k] for e in eps]) for k in METRICS}
         total = sum(e["steps"] for e in eps)
         entry["fixation_share"] = {m: sum(e["fixations"][m] for e in eps) / total for m in MODULES}
+        entry["state_error_share"] = {m: sum(e["state_errors"][m] * e["steps"] for e in eps)
+                                      / total for m in MODULES}
+        entry["state_bins_off"] = {m: sum(e["bins_off"][m] * e["steps"] for e in eps) / total
+                                   for m in MODULES}
+        calibration = _loss_calibration(eps)
+        if calibration:
+            entry["loss_calibration"] = calibration
         entry["n_episodes"] = len(eps)
         for ref in PAIR_REFERENCES:
             if ref in cfg.schedulers and g != ref:
@@ -311,6 +326,21 @@ def _block(rows: dict, cfg: EvalGazeConfig, label: str) -> dict:
                     [b["reward_per_step"] - e["reward_per_step"] for b, e in zip(base, eps)])
         block[g] = entry
     return block
+
+
+def _loss_calibration(eps: list[dict]) -> dict:
+    """{module: {eq11, realised}}: the mean over steps of Eq. 11's loss_b and of the
+    clairvoyant's realised loss*_b from the same belief samples (privileged, sampling
+    schedulers; {} otherwise). Equal means: the beliefs price the tables' one-step value of
+    a look without bias."""
+    out = {}
+    for m in MODULES:
+        parts = [e["gaze_losses"][m] for e in eps if m in e["gaze_losses"]]
+        n = sum(p["steps"] for p in parts)
+        if n:
+            out[m] = {"eq11": sum(p["eq11_sum"] for p in parts) / n,
+                      "realised": sum(p["realised_sum"] for p in parts) / n}
+    return out
 
 
 def summarise(rows: dict, cfg: EvalGazeConfig) -> dict:
