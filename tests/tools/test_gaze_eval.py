@@ -60,7 +60,7 @@ def test_eval_gaze_tiny_run(tmp_path, capsys):
         per = [summary["per_policy"][run][level]["random"]["uncertainty_minus_this_reward_per_step"]
                ["mean"] for run in summary["policies"]]
         assert np.mean(per) == pytest.approx(np.mean(diffs))
-    for name in ("fig3b.png", "fixations.png"):
+    for name in ("fig3b.png", "beliefs.png", "fixations.png"):
         img = cv2.imread(str(out / name))
         assert img is not None and img.std() > 10
     sheet = cv2.imread(str(out / "fixations.png"))

@@ -14,7 +14,7 @@ def register(sub) -> None:
         description="Runs the gaze schedulers on the same scenes with the same fixed module "
                     "Q tables of one or several trained policies, over seeds, episodes and "
                     "the levels of the swept knob (--growth, or --noise); writes gaze.json, "
-                    "fig3b.png and fixations.png into --out.")
+                    "fig3b.png, beliefs.png and fixations.png into --out.")
     add_dataclass_args(parser, EvalGazeConfig)
     group = parser.add_mutually_exclusive_group()
     group.add_argument("--policies", metavar="RUN,RUN,...", default=None,
@@ -29,7 +29,7 @@ def register(sub) -> None:
     parser.set_defaults(func=run)
 
 
-OUTPUTS = ("gaze.json", "fig3b.png", "fixations.png", "run.rrd")
+OUTPUTS = ("gaze.json", "fig3b.png", "beliefs.png", "fixations.png", "run.rrd")
 """What eval-gaze writes into --out (and, without --policies, the trained policy/ run)."""
 
 
@@ -51,7 +51,7 @@ def run(args) -> int:
     with wio.open_run_dir(args.out, force=args.force, outputs=outputs) as run_dir:
         summary = evaluate(cfg, run_dir.path, policies=policies)
     print(format_table(summary))
-    print(f"wrote {run_dir.path}/: gaze.json fig3b.png fixations.png run.rrd")
+    print(f"wrote {run_dir.path}/: {' '.join(OUTPUTS)}")
     print(next_commands([(command("replay", run_dir.path), "per-episode rewards in the Rerun viewer")]))
     return 0
 

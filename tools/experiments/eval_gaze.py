@@ -26,7 +26,8 @@ differences of reward per step
 ``uncertainty_minus_this_reward_per_step``, and with clairvoyant also
 ``clairvoyant_minus_this_reward_per_step``, over the same (policy, scene) pairs);
 per-episode metrics in ``episodes[level][scheduler]`` ordered by policy, seed, episode —,
-DIR/fig3b.png, DIR/fixations.png, DIR/run.rrd.
+DIR/fig3b.png, DIR/beliefs.png (per module: fixations, bins off, loss calibration),
+DIR/fixations.png, DIR/run.rrd.
 """
 from __future__ import annotations
 
@@ -353,7 +354,8 @@ def summarise(rows: dict, cfg: EvalGazeConfig) -> dict:
 def evaluate(cfg: EvalGazeConfig, out: Path, *, tables: PolicyTables | None = None,
              policy: str | None = None, policies: dict[str, PolicyTables] | None = None,
              show_progress: bool = True) -> dict:
-    """Run the comparison and write gaze.json, fig3b.png, fixations.png; returns gaze.json.
+    """Run the comparison and write gaze.json, fig3b.png, beliefs.png, fixations.png;
+    returns gaze.json.
 
     policies: {run name: ``PolicyTables``}, evaluated on the same scenes; or tables (one
     set, named policy); neither: train one first (``train_policy``).
@@ -393,6 +395,7 @@ def evaluate(cfg: EvalGazeConfig, out: Path, *, tables: PolicyTables | None = No
                                       for g in cfg.schedulers} for lab, _, _ in levels}}
         wio.write_json(out / "gaze.json", summary)
         gaze_figures.fig3b(summary, out / "fig3b.png")
+        gaze_figures.beliefs(summary, out / "beliefs.png")
         gaze_figures.fixation_sheet(ev, cfg, out / "fixations.png")
         record(out / "run.rrd", summary)
     finally:

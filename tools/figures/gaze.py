@@ -1,9 +1,11 @@
-"""Figures of ``walter eval-gaze``: Fig. 3B bars and the fixation contact sheet."""
+"""Figures of ``walter eval-gaze``: Fig. 3B bars, the beliefs per module and the fixation
+contact sheet."""
 from __future__ import annotations
 
 import cv2
 import numpy as np
 
+from modules.constants import MODULES
 from modules.perception.gaze import TRUTH_GAZE_NAMES
 from modules.vision import annotate
 from tools.experiments import io as wio
@@ -61,6 +63,56 @@ def fig3b(summary: dict, path) -> None:
 
 
 XLABEL = {"growth": "growth of unattended uncertainty", "noise": "foveal measurement noise"}
+
+
+def beliefs(summary: dict, path) -> None:
+    """What each scheduler's walker believed, pooled, per module (columns) and level: the
+    share of steps the module was fixated, the mean bin distance of the belief state it
+    acted on from the true state, and — for sampling schedulers in privileged mode — Eq.
+    11's mean loss (solid) beside the clairvoyant's realised loss of the same samples
+    (hatched): equal bars mean calibrated beliefs."""
+    res = summary["results"]
+    levels = list(res)
+    scheds = list(res[levels[0]])
+    calib = [s for s in scheds if "loss_calibration" in res[levels[0]][s]]
+    rows = [("fixation_share", "share of steps fixated"),
+            ("state_bins_off", "bins off the true state")] + (
+        [("loss_calibration", "loss: Eq. 11 (solid), realised (hatched)")] if calib else [])
+    fig, axes = plt.subplots(len(rows), len(MODULES), figsize=(4.0 * len(MODULES),
+                                                                 2.8 * len(rows)),
+                             layout="constrained", squeeze=False)
+    x = np.arange(len(levels))
+    for r, (key, label) in enumerate(rows):
+        for c, m in enumerate(MODULES):
+            ax = axes[r, c]
+            if key == "loss_calibration":
+                width = 0.8 / (2 * len(calib))
+                for j, s in enumerate(calib):
+                    for k, (part, hatch) in enumerate((("eq11", None), ("realised", "//"))):
+                        dx = x + (2 * j + k - (2 * len(calib) - 1) / 2) * width
+                        ax.bar(dx, [res[lv][s][key][m][part] for lv in levels], width,
+                               color=COLOURS.get(s), hatch=hatch,
+                               edgecolor="k" if hatch else None,
+                               label=f"{s}, {'Eq. 11' if part == 'eq11' else 'realised'}")
+            else:
+                width = 0.8 / len(scheds)
+                for j, s in enumerate(scheds):
+                    dx = x + (j - (len(scheds) - 1) / 2) * width
+                    ax.bar(dx, [res[lv][s][key][m] for lv in levels], width,
+                           color=COLOURS.get(s), label=s)
+            ax.set_xticks(x, levels)
+            ax.grid(axis="y", alpha=0.3)
+            if r == 0:
+                ax.set_title(m, fontsize=11)
+            if c == 0:
+                ax.set_ylabel(label, fontsize=9)
+            if r == len(rows) - 1:
+                ax.set_xlabel(XLABEL.get(summary.get("swept"), "level"))
+    for r in {0, len(rows) - 1}:   # beside the right-hand panels, off the bars
+        axes[r, -1].legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0))
+    fig.suptitle(f"What the walker believed ({summary['config']['perception']} perception, "
+                 "pooled over policies and scenes)", fontsize=10)
+    save(fig, path)
 
 
 def _paired_panel(ax, summary: dict) -> None:
