@@ -18,6 +18,7 @@ import numpy as np
 import credit
 from modules.arbitration import sample_actions, softmax_probs
 from modules.constants import MODULES, N_ACTIONS, N_STATES
+from modules.perception.gaze import learned_tables
 from modules.sarsa import sarsa_update
 
 _TABLES = ("q", "r_hat", "q_init", "r_hat_init", "visits", "true_sum", "paid")
@@ -25,14 +26,21 @@ _TABLES = ("q", "r_hat", "q_init", "r_hat_init", "visits", "true_sum", "paid")
 
 class AgentBatch:
     """B ``ModularAgent`` in lock-step (module docstring). ``random_headings``: act
-    uniformly at random (the ``--policy random`` baseline) while still learning."""
+    uniformly at random (the ``--policy random`` baseline) while still learning.
+    ``gaze_min_visits``: the tables a sampling gaze prices (``q_batch``, ``gaze_tables``)
+    have every pair tried fewer than this many times at its state's mean
+    (``modules.perception.gaze.learned_tables``; 0 = the live Q); acting always uses Q."""
 
-    def __init__(self, agents, *, random_headings: bool = False) -> None:
+    def __init__(self, agents, *, random_headings: bool = False,
+                 gaze_min_visits: int = 0) -> None:
         self.agents = list(agents)
         self.config = self.agents[0].config
         if any(a.config != self.config for a in self.agents):
             raise ValueError("AgentBatch: the agents must share one AgentConfig")
         self.random_headings = random_headings
+        if int(gaze_min_visits) != gaze_min_visits or gaze_min_visits < 0:
+            raise ValueError(f"gaze_min_visits={gaze_min_visits!r}: must be an integer >= 0")
+        self.gaze_min_visits = int(gaze_min_visits)
         self.B = len(self.agents)
         for name in _TABLES:
             setattr(self, name, np.stack([getattr(a, name) for a in self.agents]))
@@ -90,8 +98,18 @@ class AgentBatch:
         return {m: self.r_hat[b, i] for i, m in enumerate(MODULES) if self.active[b, i]}
 
     def q_batch(self) -> np.ndarray:
-        """(B, 3, 441, 5) Q tables (the live array)."""
-        return self.q
+        """(B, 3, 441, 5) the Q tables the gaze prices: the live array, or with
+        ``gaze_min_visits`` a priced copy (``learned_tables``)."""
+        if not self.gaze_min_visits:
+            return self.q
+        return learned_tables(self.q, self.visits, self.gaze_min_visits)
+
+    def gaze_tables(self, b: int) -> dict[str, np.ndarray]:
+        """Run b's {module: (441, 5)} the gaze prices (``q_batch``) of the active modules."""
+        if not self.gaze_min_visits:
+            return self.q_tables(b)
+        priced = learned_tables(self.q[b], self.visits[b], self.gaze_min_visits)
+        return {m: priced[i] for i, m in enumerate(MODULES) if self.active[b, i]}
 
     # --- one step ----------------------------------------------------------------------
     def act(self, states: np.ndarray, rngs) -> np.ndarray:

@@ -43,6 +43,10 @@ import numpy as np
 
 _TIE_TOL = 1e-9
 
+MIN_VISITS = 20
+"""Default of ``learned_tables``' min_visits in ``walter eval-gaze`` and ``walter train``
+(--min-visits): after 20 SARSA updates at alpha = 0.1 a Q keeps 0.9^20 = 12 % of its draw."""
+
 
 def eq11_losses(q_tables: Mapping[str, np.ndarray], samples: Mapping[str, np.ndarray],
                 mean_states: Mapping[str, int] | None = None, *,

@@ -72,3 +72,30 @@ def test_read_agents_restores_a_saved_state():
     batch.write_back()
     for k, v in agents[1].state_dict().items():
         assert np.array_equal(v, saved[k]), k
+
+
+def test_the_gaze_prices_learned_pairs_only_and_acting_is_unchanged():
+    from modules.perception.gaze import learned_tables
+    agents = _agents("beta=0.1", range(3))
+    rng = np.random.default_rng(9)
+    for a in agents:
+        a.visits[...] = rng.integers(0, 40, a.visits.shape)
+    plain = AgentBatch(agents)
+    priced = AgentBatch(agents, gaze_min_visits=20)
+    assert plain.q_batch() is plain.q
+    np.testing.assert_array_equal(priced.q_batch(), learned_tables(priced.q, priced.visits, 20))
+    assert not np.array_equal(priced.q_batch(), priced.q)
+    for batch in (plain, priced):
+        for a in agents:
+            a.begin_episode(0, ACTIVE[0])
+        batch.begin_episode()
+    tables = priced.gaze_tables(1)
+    assert set(tables) == set(ACTIVE[0])
+    for m, t in tables.items():
+        np.testing.assert_array_equal(t, priced.q_batch()[1, MODULES.index(m)])
+    states = rng.integers(0, 441, (3, 3))
+    states[:, 2] = -1   # walkway inactive
+    acts = [b.act(states, [np.random.default_rng(k) for k in range(3)]) for b in (plain, priced)]
+    np.testing.assert_array_equal(*acts)   # the walker acts on the raw Q either way
+    with pytest.raises(ValueError, match="gaze_min_visits"):
+        AgentBatch(agents, gaze_min_visits=-1)

@@ -205,7 +205,11 @@ def test_eq11_prices_the_learned_tables_and_the_walker_acts_on_the_raw_ones(tmp_
     policy = FixedPolicy(raw, 1e-3, priced)
     states = {"litter": 7, "obstacle": 8, "walkway": 9}
     assert {policy.act(states, np.random.default_rng(k)) for k in range(5)} == {3}
-    assert policy.q_tables()["obstacle"] == pytest.approx(priced[1])
+    assert policy.gaze_tables()["obstacle"] == pytest.approx(priced[1])   # what Eq. 11 reads
+    assert policy.q_tables()["obstacle"] == pytest.approx(raw[1])        # what it acts on
+    from tools.experiments.worlds import PolicyList
+    batch = PolicyList([policy, FixedPolicy(raw, 1e-3)])
+    assert batch.q_batch()[0] == pytest.approx(priced) and batch.q_batch()[1] == pytest.approx(raw)
 
 
 @pytest.mark.parametrize("visits,needle", [

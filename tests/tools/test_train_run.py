@@ -94,6 +94,36 @@ def test_interrupted_then_resumed_equals_uninterrupted(full_run, tmp_path):
     assert resumed["reward_estimates"] == full["reward_estimates"]
 
 
+def test_eq11_training_prices_learned_pairs_and_old_runs_resume_raw(tmp_path):
+    # 4 short episodes: hardly a pair is tried 20 times, so priced Eq. 11 sees flat rows
+    # (all losses 0, ties broken at random) where the raw tables' draws decide the looks
+    shares = {}
+    for k in (0, 20):
+        s = train(_cfg(gaze="uncertainty", min_visits=k), tmp_path / f"k{k}", show_progress=False)
+        shares[k] = [e["fixation_shares"] for e in s["episodes"]]
+        assert s["config"]["min_visits"] == k
+    assert shares[0] != shares[20]
+    # a run written before the option existed (no min_visits anywhere) resumes with 0
+    run = tmp_path / "k0"
+    cfg = json.loads((run / "config.json").read_text())
+    del cfg["min_visits"]
+    (run / "config.json").write_text(json.dumps(cfg))
+    with np.load(run / "checkpoint.npz") as d:
+        arrays = {k: np.array(d[k]) for k in d.files}
+    meta = json.loads(str(arrays["meta"]))
+    del meta["config"]["min_visits"]
+    arrays["meta"] = np.array(json.dumps(meta))
+    np.savez(run / "checkpoint.npz", **arrays)
+    s = train(_cfg(gaze="uncertainty", episodes=5), run, resume=True, show_progress=False)
+    assert s["episodes_done"] == 5 and s["config"]["min_visits"] == 0
+
+
+def test_negative_min_visits_is_a_one_line_error(tmp_path, capsys):
+    out = tmp_path / "out"
+    err = _one_line_error(capsys, ["train", "--min-visits", "-1", "--out", str(out)])
+    assert "min_visits=-1" in err and not out.exists()
+
+
 def _one_line_error(capsys, argv):
     status = cli.main(argv)
     err = capsys.readouterr().err.strip()

@@ -44,8 +44,8 @@ from tqdm import tqdm
 from modules.arbitration import softmax_probs
 from modules.constants import MODULES
 from modules.perception import PerceptionConfig
-from modules.perception.gaze import (GAZE_NAMES, MODEL_GAZE_NAMES, TRUTH_GAZE_NAMES,
-                                     learned_tables)
+from modules.perception.gaze import (GAZE_NAMES, MIN_VISITS, MODEL_GAZE_NAMES,
+                                     TRUTH_GAZE_NAMES, learned_tables)
 from tools.experiments import io as wio
 from tools.experiments.episode import EpisodeRunner, EpisodeSetup
 from tools.experiments.stats import mean_ci95
@@ -85,7 +85,7 @@ class EvalGazeConfig:
     """belief samples per module for the Eq. 11 loss"""
     expectation: Literal["samples", "mean"] = "samples"
     """Eq. 11 Q^E: mean over belief samples (Sprague) or the state of the belief mean"""
-    min_visits: int = 20
+    min_visits: int = MIN_VISITS
     """Eq. 11 (and the clairvoyant) price a (state, action) pair its module tried fewer
     than this many times in training as the mean of that state's tried actions (its Q is
     still mostly the initial draw); 0 = price the raw tables. The walker acts on the raw
@@ -214,7 +214,7 @@ def train_policy(cfg: EvalGazeConfig, out: Path) -> PolicyTables:
 
 class FixedPolicy:
     """Fixed Q tables acting by softmax (Eq. 9) at temperature ``tau``; learns nothing.
-    ``priced``: the tables the gaze prices (``q_tables``, what perception reads; default q)."""
+    ``priced``: the tables the gaze prices (``gaze_tables``, what perception reads; default q)."""
 
     def __init__(self, q: np.ndarray, tau: float, priced: np.ndarray | None = None) -> None:
         self.q, self.tau = {m: q[i] for i, m in enumerate(MODULES)}, tau
@@ -222,7 +222,11 @@ class FixedPolicy:
         self.priced = {m: priced[i] for i, m in enumerate(MODULES)}
 
     def q_tables(self) -> dict[str, np.ndarray]:
-        """The tables Eq. 11 prices (and a recording shows); ``act`` uses the raw ones."""
+        """The Q tables the walker acts on (and a recording shows)."""
+        return self.q
+
+    def gaze_tables(self) -> dict[str, np.ndarray]:
+        """The tables Eq. 11 prices."""
         return self.priced
 
     def r_hat_tables(self) -> dict[str, np.ndarray]:

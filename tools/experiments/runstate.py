@@ -34,6 +34,15 @@ CHECKPOINT = "checkpoint.npz"
 # config fields that may differ on --resume (everything else must match the run)
 RESUMABLE_CHANGES = ("episodes", "trajectories")
 
+ADDED_FIELDS = {"min_visits": 0}
+"""Config fields added after runs were written, with the value those runs had: a
+config.json or checkpoint without one resumes with it (``with_added_fields``)."""
+
+
+def with_added_fields(config: dict) -> dict:
+    """``config`` (a run's saved config fields) with every missing ``ADDED_FIELDS`` entry."""
+    return {**ADDED_FIELDS, **config}
+
 
 def parse_rewards(text: str) -> dict[str, float]:
     """``"litter=4,obstacle=1,walkway=0.8"`` -> {module: reward}; unnamed modules keep the
@@ -112,6 +121,7 @@ def load_checkpoint(out: Path, config: dict) -> dict:
             and all(isinstance(r, dict) and r.get("episode") == i for i, r in enumerate(rows))):
         raise UserError(f"{str(path)!r}: corrupt checkpoint (next_episode or rows malformed)")
     saved = meta.get("config", {})
+    saved = with_added_fields(saved) if isinstance(saved, dict) else saved
     diff = sorted(k for k in set(saved) | set(config)
                   if k not in RESUMABLE_CHANGES and saved.get(k) != config.get(k))
     if diff:

@@ -36,6 +36,7 @@ from tqdm import tqdm
 from modules.agent import AgentConfig, ModularAgent, reward_estimates
 from modules.constants import MODULES
 from modules.perception import PerceptionConfig
+from modules.perception.gaze import MIN_VISITS, SAMPLING_GAZE_NAMES
 from tools.experiments import io as wio
 from tools.experiments import runstate as ts
 from modules.agent_batch import AgentBatch
@@ -62,6 +63,11 @@ class TrainConfig(AgentConfig):
     with the Q tables being learned and starves the modules it does not favour, which
     biases their reward estimates (docs/gaze.md); walter eval-gaze compares the
     schedulers with a trained policy's fixed tables"""
+    min_visits: int = MIN_VISITS
+    """with --gaze uncertainty: Eq. 11 prices a (state, action) pair its module has tried
+    fewer than this many times so far as the mean of that state's tried actions (its Q is
+    still mostly the initial draw), as walter eval-gaze --min-visits does; 0 = price the
+    raw tables (runs started before 2026-12-22 resume so). Acting uses the raw tables"""
     rewards: str = "litter=4,obstacle=1,walkway=0.8"
     """true module rewards: litter per object, obstacle per step without a hit, walkway per step on it"""
     policy: Literal["softmax", "random"] = "softmax"
@@ -97,6 +103,9 @@ class TrainConfig(AgentConfig):
                              "or truth")
         if self.gaze not in ("uncertainty", "round-robin", "random"):
             raise UserError(f"gaze={self.gaze!r}: must be uncertainty, round-robin or random")
+        if isinstance(self.min_visits, bool) or int(self.min_visits) != self.min_visits \
+                or self.min_visits < 0:
+            raise UserError(f"min_visits={self.min_visits!r}: must be an integer >= 0")
         if not 0 < self.object_field_deg <= 180:
             raise UserError(f"object_field_deg={self.object_field_deg!r}: must be in (0, 180]")
         if self.policy not in ("softmax", "random"):
@@ -143,7 +152,10 @@ def _resume_config(out: Path, cfg: TrainConfig | None) -> TrainConfig:
     where = f"--resume {str(out)!r}: config.json"
     if not path.is_file():
         raise UserError(f"--resume {str(out)!r}: no config.json in it (not a walter train run)")
-    saved_cfg = ts.config_from_json(TrainConfig, wio.read_json(path, where), where)
+    data = wio.read_json(path, where)
+    if isinstance(data, dict):   # e.g. runs started before --min-visits priced raw tables
+        data = ts.with_added_fields(data)
+    saved_cfg = ts.config_from_json(TrainConfig, data, where)
     if cfg is None:
         return saved_cfg
     return dataclasses.replace(saved_cfg, episodes=cfg.episodes)
@@ -461,8 +473,10 @@ def _play_round(runner, group: list[_Run], batches: dict, sinks: dict, writers: 
     key = tuple(id(r) for r in group)
     if key not in batches:   # a new set of runs (one finished): restack their tables
         batches.clear()
-        batches[key] = AgentBatch([r.agent for r in group],
-                                  random_headings=group[0].cfg.policy == "random")
+        cfg = group[0].cfg
+        priced = cfg.gaze in SAMPLING_GAZE_NAMES and cfg.perception != "truth"   # Eq. 11 runs
+        batches[key] = AgentBatch([r.agent for r in group], random_headings=cfg.policy == "random",
+                                  gaze_min_visits=cfg.min_visits if priced else 0)
     batch = batches[key]
     snapshots = [r.agent.state_dict() for r in group]
     setups = [episode_setup(r.cfg, r.agent, r.next_episode) for r in group]

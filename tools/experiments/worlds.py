@@ -275,7 +275,8 @@ class PerceptionList:
     """B scalar perception models (``modules.perception.make_perception``) as one batch."""
 
     takes_policy = True
-    """``step`` reads each run's Q tables from the policy (``q_tables(b)``), not an array."""
+    """``step`` reads each run's priced Q tables from the policy (``gaze_tables(b)``), not
+    an array."""
 
     def __init__(self, models) -> None:
         self.models = list(models)
@@ -296,7 +297,7 @@ class PerceptionList:
             if tr is not None and objects is not None:
                 tr.update({OBJECT_TRUTH_KEYS[m]: objects[b][i] for i, m in enumerate(MODULES[:2])})
             pose = None if pose_world is None else (pose_world[0][b], float(pose_world[1][b]))
-            steps.append(model.step(policy.q_tables(b), truth=tr, render_fn=render_fn,
+            steps.append(model.step(policy.gaze_tables(b), truth=tr, render_fn=render_fn,
                                     pose_world=pose))
         return _ListStep(steps)
 
@@ -332,12 +333,19 @@ class PolicyList:
     def q_tables(self, b: int) -> dict[str, np.ndarray]:
         return self.policies[b].q_tables()
 
+    def gaze_tables(self, b: int) -> dict[str, np.ndarray]:
+        """Run b's tables the gaze prices: its policy's ``gaze_tables()`` if it has one,
+        else its Q tables."""
+        p = self.policies[b]
+        return p.gaze_tables() if hasattr(p, "gaze_tables") else p.q_tables()
+
     def r_hat_tables(self, b: int) -> dict[str, np.ndarray]:
         return self.policies[b].r_hat_tables()
 
     def q_batch(self) -> np.ndarray:
-        """(B, 3, 441, 5) stacked Q tables (zeros for inactive modules), a copy."""
-        tables = [p.q_tables() for p in self.policies]
+        """(B, 3, 441, 5) stacked tables the gaze prices (``gaze_tables``; zeros for inactive
+        modules), a copy."""
+        tables = [self.gaze_tables(b) for b in range(self.B)]
         shape = next(iter(tables[0].values())).shape
         return np.stack([np.stack([t.get(m, np.zeros(shape)) for m in MODULES]) for t in tables])
 
