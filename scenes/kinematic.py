@@ -142,7 +142,7 @@ class StepOutcome:
                 "obstacle": np.flatnonzero(self.obstacle_hit[b]).tolist()}
 
 
-def _pad(arrays: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+def pad_points(arrays: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
     """(B, n_max, 2) points padded with zeros, and the (B, n_max) mask of real ones."""
     n = max([len(a) for a in arrays] + [0])
     out = np.zeros((len(arrays), n, 2))
@@ -271,8 +271,9 @@ class KinematicWalkway:
                 yaw[id(lay)] = [math.atan2(s[1], s[0]) for s in seg[b].tolist()]
         self._seg_yaw = np.array([yaw[id(lay)] for lay in self.layouts])
         self._width = np.array([lay.width_m for lay in self.layouts])
-        self.litter_xy, self._litter_valid = _pad([lay.litter_xy for lay in self.layouts])
-        self.obstacle_xy, self._obstacle_valid = _pad([lay.obstacle_xy for lay in self.layouts])
+        self.litter_xy, self._litter_valid = pad_points([lay.litter_xy for lay in self.layouts])
+        self.obstacle_xy, self._obstacle_valid = pad_points(
+            [lay.obstacle_xy for lay in self.layouts])
         self.litter_present = self._litter_valid.copy()
         n = max(self.litter_xy.shape[1], self.obstacle_xy.shape[1])
         self._objects = np.zeros((self.B, 2, n, 2))   # litter, obstacles, padded to one n

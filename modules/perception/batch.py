@@ -413,7 +413,8 @@ class PerceptionBatch:
         if not self.renders:   # the truth of this step is known (privileged)
             total = q_sample.sum(axis=1)                                # (B, 5)
             true_states = _states(np.where(self.active[..., None], self._truth, 0.0)[:, :, None, :])
-            row = q[rows[..., 0], np.arange(3)[None], true_states[..., 0]] + (total[:, None] - q_sample)
+            row = (q[rows[..., 0], np.arange(3)[None], true_states[..., 0]]
+                   + (total[:, None] - q_sample))
             a_e = np.argmax(total, axis=1)
             lost = row.max(axis=2) - row[np.arange(self.B), :, a_e]
             realised = np.where(self.active, lost, np.nan)

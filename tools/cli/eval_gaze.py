@@ -100,8 +100,8 @@ def _shares_table(summary: dict) -> list[str]:
     res = summary["results"]
     names = " / ".join(MODULES)
     calib = any("loss_calibration" in e for b in res.values() for e in b.values())
-    lines = [f"fixated / belief state wrong / bins off{' / loss Eq. 11 : realised' if calib else ''}"
-             f" (pooled, per module: {names})",
+    extra = " / loss Eq. 11 : realised" if calib else ""
+    lines = [f"fixated / belief state wrong / bins off{extra} (pooled, per module: {names})",
              (f"{summary['swept']:>8}  {'scheduler':<12}  {'fixated':<18}  {'wrong state':<18}"
               f"  {'bins off':<18}" + ("  loss Eq. 11 : realised" if calib else "")).rstrip()]
     for level, block in res.items():

@@ -334,11 +334,11 @@ class EpisodeStats:
     """
 
     def __init__(self, active, layouts) -> None:
-        from scenes.kinematic import _pad  # noqa: PLC0415
+        from scenes.kinematic import pad_points  # noqa: PLC0415
 
         self.active = [tuple(a) for a in active]
         self.start_xy = np.stack([np.asarray(lay.start_xy, float) for lay in layouts])
-        self.obstacle_xy, valid = _pad([np.asarray(lay.obstacle_xy, float).reshape(-1, 2)
+        self.obstacle_xy, valid = pad_points([np.asarray(lay.obstacle_xy, float).reshape(-1, 2)
                                         for lay in layouts])
         self.n_obstacles = valid.sum(axis=1)
         self.near = np.zeros(valid.shape, bool)   # passed within NEAR_M so far
