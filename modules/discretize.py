@@ -158,35 +158,19 @@ def module_state(name: str, value) -> int:
 def module_states(values) -> np.ndarray:
     """States (..., 3) int of every module at once from values (..., 3, 2) in ``MODULES``
     order (litter, obstacle: [distance_m, angle_rad]; walkway: [offset_m, heading_rad]):
-    ``module_state`` of each, vectorised over any leading axes, default bins (one pass of
-    searchsorted per coordinate: the hot path of perception's Eq. 11 samples)."""
+    ``object_state`` of both object modules in one call (a negative distance counts as 0),
+    ``walkway_state`` of the walkway, vectorised over any leading axes; default bins."""
     v = np.asarray(values, float)
     if v.shape[-2:] != (len(MODULES), 2):
         raise ValueError(f"values shape {v.shape}: must end in ({len(MODULES)}, 2)")
-    if np.isnan(v).any():
-        raise ValueError("values contain NaN: discretise only seen measurements")
-    dist, angle_e, offset_e, heading_e = _default_edges()
-    angle = wrap_angle(v[..., 1])
     out = np.empty(v.shape[:-1], int)
-    n = len(dist) - 1
-    out[..., _OBJECTS] = (_bin(np.maximum(v[..., _OBJECTS, 0], 0.0), dist) * n
-                          + _bin(angle[..., _OBJECTS], angle_e))
-    heading = angle[..., _WALKWAY]
-    heading = np.where(heading == np.pi, -np.pi, heading)   # +pi is bin 0's -pi
-    out[..., _WALKWAY] = (_bin(v[..., _WALKWAY, 0], offset_e) * (len(offset_e) - 1)
-                          + _bin(heading, heading_e))
+    out[..., _OBJECTS] = object_state(np.maximum(v[..., _OBJECTS, 0], 0.0), v[..., _OBJECTS, 1])
+    out[..., _WALKWAY] = walkway_state(v[..., _WALKWAY, 0], v[..., _WALKWAY, 1])
     return out
 
 
 _OBJECTS, _WALKWAY = slice(0, 2), MODULES.index("walkway")
 assert MODULES[_OBJECTS] == ("litter", "obstacle") and _WALKWAY == 2
-
-
-@functools.lru_cache(maxsize=1)
-def _default_edges() -> tuple[np.ndarray, ...]:
-    """(distance, angle, offset, heading) edges of the default bins, read-only."""
-    return (_cached(distance_edges, ObjectBinsConfig()), _cached(angle_edges, ObjectBinsConfig()),
-            _cached(offset_edges, WalkwayBinsConfig()), _cached(heading_edges, WalkwayBinsConfig()))
 
 
 def state_bin_distance(states_a, states_b, n_bins: int = 21) -> np.ndarray:
@@ -199,8 +183,7 @@ def state_bin_distance(states_a, states_b, n_bins: int = 21) -> np.ndarray:
                          f"{len(MODULES)}")
     (fa, sa), (fb, sb) = split_state(a, n_bins), split_state(b, n_bins)
     second = np.abs(sa - sb)
-    w = MODULES.index("walkway")
-    second[..., w] = np.minimum(second[..., w], n_bins - second[..., w])
+    second[..., _WALKWAY] = np.minimum(second[..., _WALKWAY], n_bins - second[..., _WALKWAY])
     return np.maximum(np.abs(fa - fb), second)
 
 
