@@ -100,10 +100,11 @@ def _shares_table(summary: dict) -> list[str]:
     res = summary["results"]
     names = " / ".join(MODULES)
     calib = any("loss_calibration" in e for b in res.values() for e in b.values())
-    extra = " / loss Eq. 11 : realised" if calib else ""
-    lines = [f"fixated / belief state wrong / bins off{extra} (pooled, per module: {names})",
-             (f"{summary['swept']:>8}  {'scheduler':<12}  {'fixated':<18}  {'wrong state':<18}"
-              f"  {'bins off':<18}" + ("  loss Eq. 11 : realised" if calib else "")).rstrip()]
+    loss = "loss Eq. 11 : realised" if calib else ""
+    lines = [f"fixated / belief state wrong / bins off{' / ' + loss if calib else ''} "
+             f"(pooled, per module: {names})",
+             f"{summary['swept']:>8}  {'scheduler':<12}  {'fixated':<18}  {'wrong state':<18}"
+             f"  {'bins off':<18}  {loss}".rstrip()]
     for level, block in res.items():
         for sched, e in block.items():
             fix = " / ".join(f"{e['fixation_share'][m]:.2f}" for m in MODULES)

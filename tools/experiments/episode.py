@@ -323,7 +323,7 @@ can be compared."""
 
 
 class EpisodeStats:
-    """Per-episode behaviour metrics of B runs (evaluation only).
+    """Per-episode behaviour metrics of B runs (the rows of train and eval-gaze).
 
     ``add(outcome, fixated, states, truth)`` after every step (``scenes.kinematic.StepOutcome``,
     fixated module index per run (-1 none), the belief states (B, 3) the actions were chosen

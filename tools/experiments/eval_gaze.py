@@ -19,10 +19,9 @@ pooled over all policies, ``per_policy[run][level][scheduler]`` each one (metric
 {mean, ci95}, fixation_share, state_error_share — per module, the share of steps whose
 action was chosen from a belief state other than the true one —, state_bins_off — per
 module, the mean bin distance between the two (``modules.discretize.state_bin_distance``) —,
-with a sampling
-scheduler in privileged mode loss_calibration — per module, the mean of Eq. 11's loss_b
-and of the clairvoyant's realised loss*_b from the same belief samples —, and the paired
-differences of reward per step
+with a sampling scheduler in privileged mode loss_calibration — per module, the mean of
+Eq. 11's loss_b and of the clairvoyant's realised loss*_b from the same belief samples —,
+and the paired differences of reward per step
 ``uncertainty_minus_this_reward_per_step``, and with clairvoyant also
 ``clairvoyant_minus_this_reward_per_step``, over the same (policy, scene) pairs);
 per-episode metrics in ``episodes[level][scheduler]`` ordered by policy, seed, episode —,
