@@ -117,6 +117,7 @@ class PerceptionBatch:
         self.B = len(self.rngs)
         self.tc = config.tracker_config()
         self._n = config.n_samples if config.gaze in SAMPLING_GAZE_NAMES else 0
+        self._horizon = config.gaze_horizon if config.gaze == "uncertainty" else 1
         c, t = config, self.tc
         self._turn_sd = np.deg2rad(c.turn_sd_deg)
         self._k_turn = np.deg2rad(t.turn_sd_deg) ** 2
@@ -151,6 +152,8 @@ class PerceptionBatch:
         self.lost = np.ones((self.B, 3), bool)
         self.area = np.full((self.B, 2), self._search_area)
         """(B, 2) ``ObjectTracker.unknown_area_m2`` of the object slots, m^2."""
+        self.last_q = np.zeros((self.B, 3, 2, 2))
+        """(B, 3, 2, 2) ``_Tracker.last_q``: the process noise of the last prediction."""
         self._turn = np.zeros(self.B, int)
 
     def p_other(self, b: int, i: int) -> float:
@@ -401,17 +404,20 @@ class PerceptionBatch:
         ``modules.perception.gaze.realised_losses``), else by Eq. 11's. Both come from the
         same draws, so computing both changes nothing."""
         normals, swaps = self._draw_samples()
-        chol = np.linalg.cholesky(self.P + 1e-12 * _EYE)
-        pts = self.x[:, :, None, :] + np.matmul(normals, np.swapaxes(chol, -1, -2))
-        vals = pts.copy()
-        vals[:, _OBJ] = _polar(pts[:, _OBJ])
-        vals[:, _W, :, 1] = wrap(pts[:, _W, :, 1])
-        for b, i, other, closer in swaps:   # identity: samples of another, closer object
-            vals[b, i, other] = closer
-        samples = _states(vals)                                         # (B, 3, n)
         rows = np.arange(self.B)[:, None, None]
-        per_sample = q[rows, np.arange(3)[None, :, None], samples]       # (B, 3, n, 5)
-        q_sample = np.where(self.active[..., None], per_sample.mean(axis=2), 0.0)
+
+        def values(cov):   # (B, 3, n, 5) Q of the belief samples, (B, 3, 5) their mean
+            chol = np.linalg.cholesky(cov + 1e-12 * _EYE)
+            pts = self.x[:, :, None, :] + np.matmul(normals, np.swapaxes(chol, -1, -2))
+            vals = pts.copy()
+            vals[:, _OBJ] = _polar(pts[:, _OBJ])
+            vals[:, _W, :, 1] = wrap(pts[:, _W, :, 1])
+            for b, i, other, closer in swaps:   # identity: samples of another, closer object
+                vals[b, i, other] = closer
+            per_sample = q[rows, np.arange(3)[None, :, None], _states(vals)]
+            return per_sample, np.where(self.active[..., None], per_sample.mean(axis=2), 0.0)
+
+        per_sample, q_sample = values(self.P)
         realised = None
         if not self.renders:   # the truth of this step is known (privileged)
             total = q_sample.sum(axis=1)                                # (B, 5)
@@ -421,6 +427,8 @@ class PerceptionBatch:
             a_e = np.argmax(total, axis=1)
             lost = row.max(axis=2) - row[np.arange(self.B), :, a_e]
             realised = np.where(self.active, lost, np.nan)
+        if self._horizon > 1:   # Eq. 11 prices the beliefs grown to the horizon (gaze.py)
+            per_sample, q_sample = values(self.P + (self._horizon - 1) * self.last_q)
         if self.config.expectation == "samples":
             q_e = q_sample
         else:
@@ -482,6 +490,7 @@ class PerceptionBatch:
         lost = was_lost | crossed
         self.x[:, _OBJ] = np.where(lost[..., None], self._prior_x[_OBJ], new_x)
         self.P[:, _OBJ] = np.where(lost[..., None, None], self._prior_p[_OBJ], new_p)
+        self.last_q[:, _OBJ] = np.where(lost[..., None, None], 0.0, q)
         self.lost[:, _OBJ] = lost
         f_list, turn_list, d_list = f.tolist(), turn.tolist(), d.tolist()
         for b in range(self.B):
@@ -513,6 +522,7 @@ class PerceptionBatch:
         q[:, 1, 1] += self._bend * np.abs(fwd)
         self.P[:, _W] = 1.0 * np.matmul(np.matmul(jac, self.P[:, _W]),
                                         np.swapaxes(jac, -1, -2)) + q
+        self.last_q[:, _W] = q
         self.x[:, _W, 0] = o + fwd * sin + lateral * cos
         self.x[:, _W, 1] = wrap(h2)
 

@@ -48,7 +48,7 @@ from modules.frames import ground_to_world, wrap_angle
 from modules.perception.fovea import OBJECT_CENTRE_Z_M, field_coverage, foveal_nearest
 from modules.perception.gaze import GAZE_NAMES, TRUTH_GAZE_NAMES, make_gaze
 from modules.perception.tracking import (ObjectTracker, TrackerConfig, WalkwayTracker,
-                                         closer_region)
+                                         check_horizon, closer_region)
 from modules.perception.measurement import Measurement
 
 PERCEPTION_MODES = ("truth", "privileged", "rendered")
@@ -71,6 +71,10 @@ class PerceptionConfig:
     """Belief samples per module for the Eq. 11 expectation."""
     expectation: str = "samples"
     """Eq. 11 Q^E: "samples" (mean over belief samples) or "mean" (state of the belief mean)."""
+    gaze_horizon: int = 1
+    """Eq. 11 prices each belief as it will be after this many unattended steps: covariance
+    + (gaze_horizon - 1) x the last step's process noise (modules.perception.gaze); 1 = the
+    paper's one-step Eq. 11. Only the "uncertainty" scheduler reads it."""
     noise: float = 1.0
     """Multiplies the foveal measurement noise s.d.s below (privileged mode)."""
     distance_sd_m: float = 0.1
@@ -122,6 +126,7 @@ class PerceptionConfig:
             raise ValueError(f"n_samples={self.n_samples!r}: must be an integer >= 1")
         if self.expectation not in ("samples", "mean"):
             raise ValueError(f"expectation={self.expectation!r}: must be 'samples' or 'mean'")
+        check_horizon(self.gaze_horizon)
         for f in ("noise", "distance_sd_m", "distance_sd_frac", "angle_sd_deg", "offset_sd_m",
                   "heading_sd_deg", "growth", "turn_sd_deg", "forward_sd_frac", "lateral_sd_m",
                   "avatar_turn_sd_deg", "periphery_sd_deg", "periphery_sd_frac"):
@@ -218,7 +223,7 @@ class Perception:
         self.renders = config.mode == "rendered"
         self.rng = rng
         self.gaze = make_gaze(config.gaze, n_samples=config.n_samples,
-                              expectation=config.expectation)
+                              expectation=config.expectation, horizon=config.gaze_horizon)
         self._vision = vision
         self._tracker_config = config.tracker_config()
         self.active: tuple[str, ...] = ()

@@ -18,6 +18,15 @@ when none is known. Q_i^E(a) is module i's value of action a under its belief:
   mean (cheaper; loss_b may be negative when the mean state is untypical of the belief).
 
 The fixated module is argmax_b loss_b; ties (within 1e-9) are broken by the rng.
+
+Eq. 11 is myopic: it prices what not knowing s_b costs on THIS step's action, although a
+look also keeps b's belief tight for the steps until b is looked at again, while the
+others drift. ``horizon`` H (an extension, not the paper's; H = 1 is Eq. 11 as published)
+prices every belief as it will be after H - 1 more unattended steps: the samples s_b^k
+come from N(mean_b, P_b + (H - 1) Q_b), Q_b the process noise of b's last prediction
+(``tracking._Tracker.horizon_cov``; the mean and the identity hazard are not
+extrapolated). The module whose belief would cost the most if left unattended for H
+steps gets the look.
 ``RoundRobinGaze`` cycles through the active modules in order, ``RandomGaze`` picks one
 uniformly, ``WalkwayOnlyGaze`` always fixates the walkway (a yardstick: what the object
 modules' looks are worth).
@@ -41,6 +50,8 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping, Sequence
 
 import numpy as np
+
+from modules.perception.tracking import check_horizon
 
 _TIE_TOL = 1e-9
 
@@ -157,20 +168,26 @@ class UncertaintyGaze(GazeScheduler):
     """Fixate the module whose state uncertainty costs the most expected reward (Eq. 11)."""
     name = "uncertainty"
 
-    def __init__(self, n_samples: int = 32, expectation: str = "samples"):
+    def __init__(self, n_samples: int = 32, expectation: str = "samples", horizon: int = 1):
+        """horizon: price each belief as it will be after horizon - 1 more unattended steps
+        (``tracking.check_horizon``; module docstring); 1 = the paper's Eq. 11."""
         if n_samples < 1:
             raise ValueError(f"n_samples={n_samples!r}: must be an integer >= 1")
         if expectation not in ("samples", "mean"):
             raise ValueError(f"expectation={expectation!r}: must be 'samples' or 'mean'")
-        self.n_samples, self.expectation = int(n_samples), expectation
+        check_horizon(horizon)
+        self.n_samples, self.expectation, self.horizon = int(n_samples), expectation, int(horizon)
         self.last_losses: dict[str, float] = {}
         """Eq. 11 losses of the last choose() call (for logging)."""
+
+    _uses_horizon = True
 
     def choose(self, names, trackers, q_tables, state_fn, rng, true_states=None) -> str:
         names = list(names)
         if not names:
             raise ValueError("names=[]: need at least one active module")
-        samples = {n: np.asarray(state_fn[n](trackers[n].sample(rng, self.n_samples)), int)
+        h = self.horizon if self._uses_horizon else 1
+        samples = {n: np.asarray(state_fn[n](trackers[n].sample(rng, self.n_samples, h)), int)
                    for n in names}
         self.last_losses = self._losses(names, trackers, {n: q_tables[n] for n in names},
                                         state_fn, samples, true_states)
@@ -184,9 +201,11 @@ class UncertaintyGaze(GazeScheduler):
 
 class ClairvoyantGaze(UncertaintyGaze):
     """Yardstick, not a model: Eq. 11 priced with each module's TRUE state (module docstring);
-    Q_i^E is always the sample mean (``expectation`` is not used)."""
+    Q_i^E is always the sample mean of the present beliefs (``expectation`` and ``horizon``
+    are not used)."""
     name = "clairvoyant"
     needs_truth = True
+    _uses_horizon = False
 
     def _losses(self, names, trackers, q_tables, state_fn, samples, true_states):
         if true_states is None or any(n not in true_states for n in names):
@@ -254,12 +273,13 @@ MODEL_GAZE_NAMES = ("uncertainty", "round-robin", "random")
 "walkway-only" are yardsticks."""
 
 
-def make_gaze(name: str, *, n_samples: int = 32, expectation: str = "samples") -> GazeScheduler:
+def make_gaze(name: str, *, n_samples: int = 32, expectation: str = "samples",
+              horizon: int = 1) -> GazeScheduler:
     """Scheduler by name (``GAZE``): "uncertainty" (Eq. 11), "round-robin", "random",
     "clairvoyant" (the Eq. 11 yardstick; needs true states) or "walkway-only" (a fixed
     allocation, the object modules' yardstick)."""
     if name not in GAZE:
         raise ValueError(f"gaze={name!r}: must be one of {', '.join(GAZE)}")
     if name in SAMPLING_GAZE_NAMES:
-        return GAZE[name](n_samples=n_samples, expectation=expectation)
+        return GAZE[name](n_samples=n_samples, expectation=expectation, horizon=horizon)
     return GAZE[name]()

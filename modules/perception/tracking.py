@@ -134,6 +134,12 @@ class TrackerConfig:
             raise ValueError(f"walkway_prior_sd={self.walkway_prior_sd!r}: must be two numbers > 0")
 
 
+def check_horizon(horizon) -> None:
+    """Raise ValueError unless ``horizon`` (the gaze horizon, steps) is an integer >= 1."""
+    if isinstance(horizon, bool) or int(horizon) != horizon or horizon < 1:
+        raise ValueError(f"gaze_horizon={horizon!r}: must be an integer >= 1")
+
+
 def wrap(a):
     """Wrap radians to [-pi, pi)."""
     return (np.asarray(a, float) + np.pi) % (2.0 * np.pi) - np.pi
@@ -208,6 +214,9 @@ class _Tracker:
         """Re-initialisations from a measurement that failed the gate (another object)."""
         self.last_mahalanobis2 = np.nan
         """Squared Mahalanobis distance of the last measurement (nan before any)."""
+        self.last_q = np.zeros((2, 2))
+        """Process noise the last ``predict`` added (zeros after a reset or a loss): what
+        one more unattended step adds to the covariance (``sample``'s horizon)."""
 
     @property
     def mean(self) -> np.ndarray:
@@ -243,6 +252,7 @@ class _Tracker:
     def _set(self, x, cov) -> None:
         self.kf.x = np.asarray(x, float).reshape(2, 1).copy()
         self.kf.P = 0.5 * (np.asarray(cov, float) + np.asarray(cov, float).T)
+        self.last_q = np.zeros((2, 2))
 
     def _fuse(self, z: np.ndarray, r: np.ndarray) -> bool:
         """Gate and fuse the point z (2,) with covariance r; True if it re-initialised."""
@@ -261,16 +271,23 @@ class _Tracker:
     def _residual(self, z: np.ndarray) -> np.ndarray:
         return z - self.mean
 
-    def _gaussian(self, rng: np.random.Generator, n: int) -> np.ndarray:
-        """(n, 2) samples of N(mean, cov) (Cholesky with a tiny jitter)."""
-        chol = np.linalg.cholesky(self.kf.P + 1e-12 * np.eye(2))
+    def horizon_cov(self, horizon: int = 1) -> np.ndarray:
+        """(2, 2) the covariance after ``horizon`` - 1 more unattended steps like the last:
+        P + (horizon - 1) last_q (the mean is not moved; horizon 1: P)."""
+        check_horizon(horizon)
+        return self.kf.P if horizon == 1 else self.kf.P + (horizon - 1) * self.last_q
+
+    def _gaussian(self, rng: np.random.Generator, n: int, horizon: int = 1) -> np.ndarray:
+        """(n, 2) samples of N(mean, horizon_cov(horizon)) (Cholesky with a tiny jitter)."""
+        chol = np.linalg.cholesky(self.horizon_cov(horizon) + 1e-12 * np.eye(2))
         return self.mean + rng.standard_normal((int(n), 2)) @ chol.T
 
     def _post_update(self) -> None:
         pass
 
-    def sample(self, rng: np.random.Generator, n: int) -> np.ndarray:
-        """(n, 2) samples of the belief in state coordinates (see estimate)."""
+    def sample(self, rng: np.random.Generator, n: int, horizon: int = 1) -> np.ndarray:
+        """(n, 2) samples of the belief in state coordinates (see estimate), its covariance
+        grown to ``horizon`` (``horizon_cov``)."""
         raise NotImplementedError
 
     def estimate(self) -> np.ndarray:
@@ -342,6 +359,7 @@ class ObjectTracker(_Tracker):
         x0, a0 = self.kf.x[0, 0], float(np.arctan2(p[1], p[0]))
         self.kf.predict(u=np.array([[float(forward_m)], [float(lateral_m)]]),
                         B=-np.eye(2), F=rot, Q=q)
+        self.last_q = q
         x, y = self.mean
         d, a = float(np.hypot(x, y)), float(np.arctan2(y, x))
         field = self.field_rad
@@ -407,15 +425,17 @@ class ObjectTracker(_Tracker):
     def estimate(self) -> np.ndarray:
         return np.array(self.polar())
 
-    def sample_polar(self, rng: np.random.Generator, n: int) -> np.ndarray:
-        """(n, 2) (distance_m, angle_rad) of n samples of the Gaussian position belief."""
-        xy = self._gaussian(rng, n)
+    def sample_polar(self, rng: np.random.Generator, n: int, horizon: int = 1) -> np.ndarray:
+        """(n, 2) (distance_m, angle_rad) of n samples of the Gaussian position belief
+        (covariance ``horizon_cov(horizon)``)."""
+        xy = self._gaussian(rng, n, horizon)
         return np.column_stack([np.hypot(xy[:, 0], xy[:, 1]), np.arctan2(xy[:, 1], xy[:, 0])])
 
-    def sample(self, rng: np.random.Generator, n: int) -> np.ndarray:
+    def sample(self, rng: np.random.Generator, n: int, horizon: int = 1) -> np.ndarray:
         """(n, 2) (distance_m, angle_rad): a share p_other of them from the closer region
-        (all when lost), the rest from the Gaussian belief (module docstring)."""
-        out = self.sample_polar(rng, n)
+        (all when lost), the rest from the Gaussian belief grown to ``horizon`` (module
+        docstring; the identity hazard is not extrapolated)."""
+        out = self.sample_polar(rng, n, horizon)
         other = rng.random(int(n)) < self.p_other
         if other.any():
             out[other] = self._closer_region(rng, int(other.sum()))
@@ -454,6 +474,7 @@ class WalkwayTracker(_Tracker):
                         np.deg2rad(c.bend_sd_deg_per_m) ** 2 * abs(f)]))
         self.kf.predict(F=jac, Q=q)
         self.kf.x = np.array([[o + f * np.sin(h2) + lat * np.cos(h2)], [float(wrap(h2))]])
+        self.last_q = q
 
     def observe(self, m: Measurement, *, coverage: float = 1.0, searched: bool = False) -> str:
         """Outcome of a fixation (same contract as ObjectTracker.observe; the walkway is
@@ -482,8 +503,9 @@ class WalkwayTracker(_Tracker):
     def estimate(self) -> np.ndarray:
         return self.mean
 
-    def sample(self, rng: np.random.Generator, n: int) -> np.ndarray:
-        """(n, 2) (offset_m, heading_rad) samples, heading wrapped."""
-        s = self._gaussian(rng, n)
+    def sample(self, rng: np.random.Generator, n: int, horizon: int = 1) -> np.ndarray:
+        """(n, 2) (offset_m, heading_rad) samples (covariance ``horizon_cov(horizon)``),
+        heading wrapped."""
+        s = self._gaussian(rng, n, horizon)
         s[:, 1] = wrap(s[:, 1])
         return s

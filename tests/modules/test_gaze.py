@@ -20,7 +20,7 @@ class FixedBelief:
     def __init__(self, states, mean_state):
         self.states, self.mean_state = np.asarray(states, float), float(mean_state)
 
-    def sample(self, rng, n):
+    def sample(self, rng, n, horizon=1):   # a belief that does not grow
         assert n == len(self.states)
         return np.column_stack([self.states, np.zeros(n)])
 
@@ -59,6 +59,39 @@ def test_uncertainty_gaze_chooses_by_eq11():
     assert gaze.last_losses == pytest.approx({"a": 0.5, "b": 0.0})
     mean_gaze = UncertaintyGaze(n_samples=2, expectation="mean")
     assert mean_gaze.choose(["a", "b"], trackers, {"a": Q_A, "b": Q_B}, IDENTITY, rng) == "b"
+
+
+class HorizonBelief(FixedBelief):
+    """A FixedBelief whose samples spread to states_h when sampled at horizon >= 2."""
+
+    def __init__(self, states, states_h, mean_state):
+        super().__init__(states, mean_state)
+        self.states_h, self.horizons = np.asarray(states_h, float), []
+
+    def sample(self, rng, n, horizon=1):
+        self.horizons.append(horizon)
+        return np.column_stack([self.states if horizon == 1 else self.states_h, np.zeros(n)])
+
+
+def test_a_gaze_horizon_prices_the_beliefs_grown_to_it():
+    # A is certain now (state 0) but drifts to {0, 1} within the horizon; B stays certain.
+    # Now both losses are 0; at horizon 3, loss_A = 0.5 as in test_eq11_two_modules_by_hand.
+    rng = np.random.default_rng(0)
+    q = {"a": Q_A, "b": Q_B}
+    trackers = {"a": HorizonBelief([0, 0], [0, 1], 0), "b": FixedBelief([0, 0], 0)}
+    now = UncertaintyGaze(n_samples=2)
+    now.choose(["a", "b"], trackers, q, IDENTITY, rng)
+    assert now.last_losses == pytest.approx({"a": 0.0, "b": 0.0})
+    ahead = UncertaintyGaze(n_samples=2, horizon=3)
+    assert ahead.choose(["a", "b"], trackers, q, IDENTITY, rng) == "a"
+    assert ahead.last_losses == pytest.approx({"a": 0.5, "b": 0.0})
+    assert trackers["a"].horizons == [1, 3]
+    # the clairvoyant yardstick keeps the present beliefs
+    make_gaze("clairvoyant", n_samples=2, horizon=3).choose(
+        ["a", "b"], trackers, q, IDENTITY, rng, true_states={"a": 0, "b": 0})
+    assert trackers["a"].horizons == [1, 3, 1]
+    with pytest.raises(ValueError, match="gaze_horizon=0"):
+        UncertaintyGaze(horizon=0)
 
 
 def test_learned_tables_by_hand():

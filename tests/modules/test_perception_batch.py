@@ -122,6 +122,16 @@ def test_batch_equals_scalar_perception_bit_for_bit(mode, gaze, expectation):
         assert len({p for run in batch for s in run for p in s[7].values()}) > 50
 
 
+def test_a_gaze_horizon_prices_grown_beliefs_on_both_paths_and_only_for_eq11():
+    def fixations(gaze, horizon):
+        cfg = PerceptionConfig(mode="privileged", gaze=gaze, noise=1.5, growth=1.7,
+                               gaze_horizon=horizon)
+        return [[s[0] for s in run] for run in _play_both(cfg, 80, truth_seed=2, q_seed=4,
+                                                          seed0=70)]
+    assert fixations("uncertainty", 4) != fixations("uncertainty", 1)
+    assert fixations("clairvoyant", 4) == fixations("clairvoyant", 1)   # it ignores it
+
+
 def test_walkway_only_fixates_the_walkway_and_leaves_objects_unseen():
     cfg = PerceptionConfig(mode="privileged", gaze="walkway-only", noise=1.5, growth=1.7)
     batch = _play_both(cfg, 60, truth_seed=5, q_seed=3, seed0=50)

@@ -2,7 +2,8 @@
 import numpy as np
 import pytest
 
-from modules.perception.tracking import ObjectTracker, TrackerConfig, WalkwayTracker, polar_to_xy, wrap
+from modules.perception.tracking import (ObjectTracker, TrackerConfig, WalkwayTracker,
+                                         check_horizon, polar_to_xy, wrap)
 from modules.perception.measurement import Measurement
 
 FORWARD_M = 1.3 * 0.3
@@ -173,6 +174,35 @@ def test_samples_match_belief():
     w.reset(np.array([0.0, np.pi - 0.01]), np.diag([0.01, 0.01]))
     h = w.sample(rng, 1000)[:, 1]
     assert np.all((h >= -np.pi) & (h < np.pi)) and (h < 0).any()  # wraps across pi
+
+
+def test_horizon_cov_adds_the_last_steps_process_noise_per_unattended_step():
+    # standing still, no stride: the walkway's prediction adds only the heading error,
+    # q = diag(0, (2 deg)^2); the covariance H steps on is P + (H - 1) q (by hand)
+    w = WalkwayTracker(TrackerConfig(turn_sd_deg=2.0))
+    w.reset(np.array([0.2, 0.1]), np.diag([0.01, 0.02]))
+    np.testing.assert_array_equal(w.horizon_cov(5), w.cov)   # no prediction yet: q = 0
+    w.predict(0.0, 0.0)
+    k = np.deg2rad(2.0) ** 2
+    np.testing.assert_allclose(w.cov, np.diag([0.01, 0.02 + k]), rtol=1e-12)
+    np.testing.assert_allclose(w.horizon_cov(3), np.diag([0.01, 0.02 + 3 * k]), rtol=1e-12)
+    np.testing.assert_array_equal(w.horizon_cov(1), w.cov)
+    # the samples follow the grown covariance
+    h = w.sample(np.random.default_rng(0), 20000, horizon=3)
+    assert np.var(h[:, 1]) == pytest.approx(0.02 + 3 * k, rel=0.05)
+    # an object: last_q is what predict added; a lost tracker's prior does not grow
+    o = ObjectTracker()
+    o.reset(np.array([6.0, 1.0]), np.eye(2) * 0.01)
+    o.predict(0.0, FORWARD_M)
+    np.testing.assert_allclose(o.horizon_cov(2) - o.cov, o.last_q)
+    assert np.all(np.linalg.eigvalsh(o.last_q) > 0)
+    o.mark_lost()
+    np.testing.assert_array_equal(o.horizon_cov(4), o.cov)
+    o.predict(0.0, FORWARD_M)
+    np.testing.assert_array_equal(o.horizon_cov(4), o.cov)
+    for bad in (0, 1.5, True, -2):
+        with pytest.raises(ValueError, match="gaze_horizon="):
+            check_horizon(bad)
 
 
 def test_config_validation_names_field():

@@ -395,6 +395,8 @@ CASES: list[tuple[str, list[str], str]] = [
     ("eval-gaze growth -1", ["eval-gaze", "--growth", "-1", "--out", "{out}"], "growth="),
     ("eval-gaze growth inf", ["eval-gaze", "--growth", "1,inf", "--out", "{out}"], "growth="),
     ("eval-gaze growth repeat", ["eval-gaze", "--growth", "1,1", "--out", "{out}"], "growth="),
+    ("eval-gaze horizon 0", ["eval-gaze", "--gaze-horizon", "0", "--out", "{out}"],
+     "gaze_horizon=0"),
     ("eval-gaze noise and growth swept", ["eval-gaze", "--noise", "0.5,1", "--growth", "1,2",
                                           "--out", "{out}"], "sweep one"),
     ("eval-gaze policies repeat", ["eval-gaze", "--policies", f"{P % 'good'},{P % 'good'}",

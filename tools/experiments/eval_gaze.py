@@ -48,6 +48,7 @@ from modules.constants import MODULES
 from modules.perception import PerceptionConfig
 from modules.perception.gaze import (GAZE_NAMES, MODEL_GAZE_NAMES, TRUTH_GAZE_NAMES,
                                      learned_tables)
+from modules.perception.tracking import check_horizon
 from tools.experiments import io as wio
 from tools.experiments.episode import EpisodeRunner, EpisodeSetup
 from tools.experiments.stats import mean_ci95
@@ -94,6 +95,10 @@ class EvalGazeConfig:
     """belief samples per module for the Eq. 11 loss"""
     expectation: Literal["samples", "mean"] = "samples"
     """Eq. 11 Q^E: mean over belief samples (Sprague) or the state of the belief mean"""
+    gaze_horizon: int = 1
+    """the uncertainty scheduler prices each belief as it will be after this many
+    unattended steps (covariance + (H - 1) x the last step's process noise); 1 = the
+    paper's one-step Eq. 11 (modules.perception.gaze)"""
     min_visits: int = EVAL_MIN_VISITS
     """Eq. 11 (and the clairvoyant) price a (state, action) pair its module tried fewer
     than this many times in training as the mean of that state's well-tried actions (a
@@ -111,6 +116,10 @@ class EvalGazeConfig:
                 raise UserError(f"{f}={getattr(self, f)!r}: must be an integer >= 1")
         if int(self.min_visits) != self.min_visits or self.min_visits < 0:
             raise UserError(f"min_visits={self.min_visits!r}: must be an integer >= 0")
+        try:
+            check_horizon(self.gaze_horizon)
+        except ValueError as e:
+            raise UserError(str(e)) from None
         if not self.seeds or len(set(self.seeds)) != len(self.seeds) or min(self.seeds) < 0:
             raise UserError(f"seeds={self.seeds!r}: must be distinct integers >= 0")
         for f in ("noise", "growth"):
@@ -273,7 +282,8 @@ class GazeEvaluator:
         level and policy (``SeedSequence([s, e, 7]).spawn(3)`` = env, perception, actions)."""
         env_ss, perc_ss, act_ss = np.random.SeedSequence([seed, episode, 7]).spawn(3)
         pcfg = PerceptionConfig(mode=mode, gaze=gaze, noise=noise, growth=growth,
-                                n_samples=self.cfg.n_samples, expectation=self.cfg.expectation)
+                                n_samples=self.cfg.n_samples, expectation=self.cfg.expectation,
+                                gaze_horizon=self.cfg.gaze_horizon)
         return EpisodeSetup(episode=episode, active=MODULES, env_seed=env_ss.generate_state(4),
                             perception=pcfg, perception_rng=np.random.default_rng(perc_ss),
                             policy_rng=np.random.default_rng(act_ss), steps=n_steps)
