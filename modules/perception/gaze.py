@@ -18,15 +18,6 @@ when none is known. Q_i^E(a) is module i's value of action a under its belief:
   mean (cheaper; loss_b may be negative when the mean state is untypical of the belief).
 
 The fixated module is argmax_b loss_b; ties (within 1e-9) are broken by the rng.
-
-Eq. 11 is myopic: it prices what not knowing s_b costs on THIS step's action, although a
-look also keeps b's belief tight for the steps until b is looked at again, while the
-others drift. ``horizon`` H (an extension, not the paper's; H = 1 is Eq. 11 as published)
-prices every belief as it will be after H - 1 more unattended steps: the samples s_b^k
-come from N(mean_b, P_b + (H - 1) Q_b), Q_b the process noise of b's last prediction
-(``tracking._Tracker.horizon_cov``; the mean and the identity hazard are not
-extrapolated). The module whose belief would cost the most if left unattended for H
-steps gets the look.
 ``RoundRobinGaze`` cycles through the active modules in order, ``RandomGaze`` picks one
 uniformly, ``WalkwayOnlyGaze`` always fixates the walkway (a yardstick: what the object
 modules' looks are worth).
@@ -42,6 +33,16 @@ quantity Eq. 11 estimates in expectation over the belief, computed exactly. If i
 not beat round-robin, a more accurate Eq. 11 (beliefs, samples, identity hazard) is not
 the way to beat round-robin with the same Q tables. It is myopic too, so an estimate can
 still beat it by luck of what it overprices (a wide belief also predicts later losses).
+
+Eq. 11 is myopic: it prices what not knowing s_b costs on THIS step's action, although a
+look also keeps b's belief tight for the steps until b is looked at again, while the
+others drift. ``horizon`` H (an extension, not the paper's; H = 1 is Eq. 11 as published)
+prices every belief as it will be after H - 1 more unattended steps: the samples s_b^k
+come from N(mean_b, P_b + (H - 1) Q_b), Q_b the process noise of b's last prediction
+(``tracking._Tracker.horizon_cov``; the mean and the identity hazard are not
+extrapolated). The module whose belief would cost the most if left unattended for H
+steps gets the look.
+
 All schedulers share ``choose(names, trackers, q_tables, state_fn, rng, true_states=None)``;
 only ``ClairvoyantGaze`` reads ``true_states`` ({name: state of the ground truth}).
 """

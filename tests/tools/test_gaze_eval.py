@@ -30,6 +30,8 @@ def test_eval_gaze_tiny_run(tmp_path, capsys):
     summary = json.loads((out / "gaze.json").read_text())
     assert summary["swept"] == "growth" and summary["levels"] == ["0", "2"]
     assert summary["policies"] == [str(r) for r in runs]
+    from tools.experiments.eval_gaze import EVAL_GAZE_HORIZON
+    assert summary["config"]["gaze_horizon"] == EVAL_GAZE_HORIZON == 4
     res = summary["results"]
     assert set(res) == {"0", "2"}
     for level, block in res.items():

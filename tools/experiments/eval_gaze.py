@@ -8,7 +8,8 @@ on noiseless ground truth). All three modules are active; the policy acts by sof
 (Eq. 9) at ``--tau`` and does not learn. Eq. 11 prices the tables with every pair its
 module tried fewer than ``--min-visits`` times (``EVAL_MIN_VISITS``) set to the mean of
 its state's well-tried pairs (``modules.perception.gaze.learned_tables``: such a Q still
-carries its initial draw);
+carries its initial draw), and prices each belief as it will be after ``--gaze-horizon``
+unattended steps (``EVAL_GAZE_HORIZON``; 1 = the paper's one-step Eq. 11);
 the walker acts on the raw tables. One perception knob is swept: the growth of
 unattended uncertainty (``--growth LIST``, the default) or the foveal measurement noise
 (``--noise LIST``); the other takes its single value. ``--schedulers`` may add
@@ -22,7 +23,8 @@ pooled over all policies, ``per_policy[run][level][scheduler]`` each one (metric
 action was chosen from a belief state other than the true one —, state_bins_off — per
 module, the mean bin distance between the two (``modules.discretize.state_bin_distance``) —,
 with a sampling scheduler in privileged mode loss_calibration — per module, the mean of
-Eq. 11's loss_b and of the clairvoyant's realised loss*_b from the same belief samples —,
+Eq. 11's loss_b and of the clairvoyant's realised loss*_b from the same belief samples
+(with ``--gaze-horizon`` H > 1, Eq. 11's are priced H steps on, the realised ones now) —,
 and the paired differences of reward per step
 ``uncertainty_minus_this_reward_per_step``, with clairvoyant also
 ``clairvoyant_minus_this_reward_per_step``, and ``round-robin_minus_this_reward_per_step``,
@@ -64,6 +66,11 @@ whose Eq. 11 led round-robin most (mean over growth 1, 2, 4) on validation scene
 (docs/gaze.md, "Which pairs Eq. 11 may trust"). It is a count for tables of ~1000-episode
 runs (325,000 steps): a (state, action) pair is priced once tried 500 times. ``walter
 train`` prices the tables it is learning with ``modules.perception.gaze.MIN_VISITS``."""
+EVAL_GAZE_HORIZON = 4
+"""Default ``--gaze-horizon`` of eval-gaze: of 1 (the paper's one-step Eq. 11), 2, 4 and 8,
+the horizon whose Eq. 11 led round-robin most (mean over growth 1, 2, 4) on the validation
+scenes of ``EVAL_MIN_VISITS`` at its default, then measured on fresh scenes (docs/gaze.md,
+"Eq. 11 over the steps until the next look"). ``--gaze-horizon 1`` is Eq. 11 as published."""
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -95,10 +102,11 @@ class EvalGazeConfig:
     """belief samples per module for the Eq. 11 loss"""
     expectation: Literal["samples", "mean"] = "samples"
     """Eq. 11 Q^E: mean over belief samples (Sprague) or the state of the belief mean"""
-    gaze_horizon: int = 1
+    gaze_horizon: int = EVAL_GAZE_HORIZON
     """the uncertainty scheduler prices each belief as it will be after this many
     unattended steps (covariance + (H - 1) x the last step's process noise); 1 = the
-    paper's one-step Eq. 11 (modules.perception.gaze)"""
+    paper's one-step Eq. 11 (modules.perception.gaze). The default was chosen on
+    validation scenes (docs/gaze.md)"""
     min_visits: int = EVAL_MIN_VISITS
     """Eq. 11 (and the clairvoyant) price a (state, action) pair its module tried fewer
     than this many times in training as the mean of that state's well-tried actions (a

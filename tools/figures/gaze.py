@@ -61,8 +61,17 @@ def fig3b(summary: dict, path) -> None:
     fig.suptitle(f"Gaze scheduling (Fig. 3B): {cfg['perception']} perception, {n_pol} "
                  f"polic{'y' if n_pol == 1 else 'ies'} x {len(cfg['seeds'])} seeds x "
                  f"{cfg['episodes']} episodes; mean and 95% CI over episodes (cut to the "
-                 "quantity's range)", fontsize=10)
+                 f"quantity's range)\nuncertainty = Eq. 11 {_eq11_terms(cfg)}", fontsize=10)
     save(fig, path)
+
+
+def _eq11_terms(cfg: dict) -> str:
+    """How the run's Eq. 11 priced its looks (older gaze.json files lack the keys)."""
+    h, k = cfg.get("gaze_horizon", 1), cfg.get("min_visits")
+    terms = ["one step ahead (the paper's)" if h == 1 else f"over a {h}-step horizon"]
+    if k:
+        terms.append(f"pairs tried >= {k} times")
+    return ", ".join(terms)
 
 
 XLABEL = {"growth": "growth of unattended uncertainty", "noise": "foveal measurement noise"}
