@@ -60,7 +60,8 @@ def fig3b(summary: dict, path) -> None:
     n_pol = len(summary.get("policies", [None]))
     fig.suptitle(f"Gaze scheduling (Fig. 3B): {cfg['perception']} perception, {n_pol} "
                  f"polic{'y' if n_pol == 1 else 'ies'} x {len(cfg['seeds'])} seeds x "
-                 f"{cfg['episodes']} episodes; mean and 95% CI over episodes (cut to the "
+                 f"{cfg['episodes']} episode{'' if cfg['episodes'] == 1 else 's'}; mean and 95% CI "
+                 "over episodes (cut to the "
                  f"quantity's range)\nuncertainty = Eq. 11 {_eq11_terms(cfg)}", fontsize=10)
     save(fig, path)
 
