@@ -237,6 +237,7 @@ CASES: list[tuple[str, list[str], str]] = [
     ("unknown global option", ["--bogus", "train"], "--bogus"),
     # --- train: options --------------------------------------------------------------
     ("train episodes 0", ["train", "--episodes", "0", "--out", "{out}"], "episodes"),
+    ("train gaze-horizon 0", ["train", "--gaze-horizon", "0", "--out", "{out}"], "gaze_horizon=0"),
     ("train episodes -1", ["train", "--episodes", "-1", "--out", "{out}"], "episodes"),
     ("train episodes text", ["train", "--episodes", "x", "--out", "{out}"], "--episodes"),
     ("train episodes float", ["train", "--episodes", "1.5", "--out", "{out}"], "--episodes"),

@@ -103,19 +103,26 @@ def test_eq11_training_prices_learned_pairs_and_old_runs_resume_raw(tmp_path):
         shares[k] = [e["fixation_shares"] for e in s["episodes"]]
         assert s["config"]["min_visits"] == k
     assert shares[0] != shares[20]
-    # a run written before the option existed (no min_visits anywhere) resumes with 0
+    # the gaze horizon reaches the trackers: the beliefs Eq. 11 prices are wider
+    s = train(_cfg(gaze="uncertainty", min_visits=0, gaze_horizon=4), tmp_path / "h4",
+              show_progress=False)
+    assert s["config"]["gaze_horizon"] == 4
+    assert [e["fixation_shares"] for e in s["episodes"]] != shares[0]
+    # a run written before the options existed (no min_visits, no gaze_horizon anywhere)
+    # resumes with 0 and 1
     run = tmp_path / "k0"
     cfg = json.loads((run / "config.json").read_text())
-    del cfg["min_visits"]
+    del cfg["min_visits"], cfg["gaze_horizon"]
     (run / "config.json").write_text(json.dumps(cfg))
     with np.load(run / "checkpoint.npz") as d:
         arrays = {k: np.array(d[k]) for k in d.files}
     meta = json.loads(str(arrays["meta"]))
-    del meta["config"]["min_visits"]
+    del meta["config"]["min_visits"], meta["config"]["gaze_horizon"]
     arrays["meta"] = np.array(json.dumps(meta))
     np.savez(run / "checkpoint.npz", **arrays)
     s = train(_cfg(gaze="uncertainty", episodes=5), run, resume=True, show_progress=False)
     assert s["episodes_done"] == 5 and s["config"]["min_visits"] == 0
+    assert s["config"]["gaze_horizon"] == 1
 
 
 def test_negative_min_visits_is_a_one_line_error(tmp_path, capsys):

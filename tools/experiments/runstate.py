@@ -34,7 +34,7 @@ CHECKPOINT = "checkpoint.npz"
 # config fields that may differ on --resume (everything else must match the run)
 RESUMABLE_CHANGES = ("episodes", "trajectories")
 
-ADDED_FIELDS = {"min_visits": 0}
+ADDED_FIELDS = {"min_visits": 0, "gaze_horizon": 1}
 """Config fields added after runs were written, with the value those runs had: a
 config.json or checkpoint without one resumes with it (``with_added_fields``)."""
 

@@ -37,6 +37,7 @@ from modules.agent import AgentConfig, ModularAgent, reward_estimates
 from modules.constants import MODULES
 from modules.perception import PerceptionConfig
 from modules.perception.gaze import MIN_VISITS, SAMPLING_GAZE_NAMES
+from modules.perception.tracking import check_horizon
 from tools.experiments import io as wio
 from tools.experiments import runstate as ts
 from modules.agent_batch import AgentBatch
@@ -69,6 +70,11 @@ class TrainConfig(AgentConfig):
     still mostly the initial draw), the rule of walter eval-gaze --min-visits (whose
     default, 500, is for finished tables); 0 = price the raw tables (runs started before
     2026-12-22 resume so). Acting uses the raw tables"""
+    gaze_horizon: int = 1
+    """with --gaze uncertainty: Eq. 11 prices each belief as it will be after this many
+    unattended steps (covariance + (H - 1) x the last step's process noise); 1 = the
+    paper's one-step Eq. 11 (walter eval-gaze defaults to 4, chosen for finished tables;
+    docs/gaze.md)"""
     rewards: str = "litter=4,obstacle=1,walkway=0.8"
     """true module rewards: litter per object, obstacle per step without a hit, walkway per step on it"""
     policy: Literal["softmax", "random"] = "softmax"
@@ -107,6 +113,10 @@ class TrainConfig(AgentConfig):
         if isinstance(self.min_visits, bool) or int(self.min_visits) != self.min_visits \
                 or self.min_visits < 0:
             raise UserError(f"min_visits={self.min_visits!r}: must be an integer >= 0")
+        try:
+            check_horizon(self.gaze_horizon)
+        except ValueError as e:
+            raise UserError(str(e)) from None
         if not 0 < self.object_field_deg <= 180:
             raise UserError(f"object_field_deg={self.object_field_deg!r}: must be in (0, 180]")
         if self.policy not in ("softmax", "random"):
@@ -407,7 +417,8 @@ def episode_setup(cfg: TrainConfig, agent: ModularAgent, episode: int) -> Episod
     agent.begin_episode(episode, active)
     env_seed = env_rng.integers(0, 2**32, size=4, dtype=np.uint64).astype(np.uint32)
     return EpisodeSetup(episode=episode, active=agent.active, env_seed=env_seed,
-                        perception=PerceptionConfig(mode=cfg.perception, gaze=cfg.gaze),
+                        perception=PerceptionConfig(mode=cfg.perception, gaze=cfg.gaze,
+                                                    gaze_horizon=cfg.gaze_horizon),
                         perception_rng=perc_rng, policy_rng=agent_rng)
 
 
