@@ -32,7 +32,8 @@ from modules.frames import ground_to_world, wrap_angle
 from modules.perception.core import (OBJECT_CENTRE_Z_M, PerceptionConfig, PerceptionStep,
                                      nearest_in_field, peripheral_target)
 from modules.perception.fovea import field_coverage, foveal_nearest
-from modules.perception.gaze import SAMPLING_GAZE_NAMES, TRUTH_GAZE_NAMES, _TIE_TOL
+from modules.perception.gaze import (HORIZON_GAZE_NAMES, SAMPLING_GAZE_NAMES,
+                                     TRUTH_GAZE_NAMES, _TIE_TOL)
 from modules.perception.tracking import (closer_region, grown_unknown, identity_p_other,
                                          observed_unknown, region_area, wrap)
 from modules.perception.measurement import Measurement
@@ -117,7 +118,7 @@ class PerceptionBatch:
         self.B = len(self.rngs)
         self.tc = config.tracker_config()
         self._n = config.n_samples if config.gaze in SAMPLING_GAZE_NAMES else 0
-        self._horizon = config.gaze_horizon if config.gaze == "uncertainty" else 1
+        self._horizon = config.gaze_horizon if config.gaze in HORIZON_GAZE_NAMES else 1
         c, t = config, self.tc
         self._turn_sd = np.deg2rad(c.turn_sd_deg)
         self._k_turn = np.deg2rad(t.turn_sd_deg) ** 2
@@ -417,18 +418,18 @@ class PerceptionBatch:
             per_sample = q[rows, np.arange(3)[None, :, None], _states(vals)]
             return per_sample, np.where(self.active[..., None], per_sample.mean(axis=2), 0.0)
 
-        per_sample, q_sample = values(self.P)
+        h = self._horizon   # Eq. 11 prices the beliefs grown to the horizon (gaze.py)
+        per_sample, q_sample = values(self.P if h == 1 else self.P + (h - 1) * self.last_q)
         realised = None
         if not self.renders:   # the truth of this step is known (privileged)
-            total = q_sample.sum(axis=1)                                # (B, 5)
+            q_now = q_sample if h == 1 else values(self.P)[1]   # the present beliefs' Q^E
+            total = q_now.sum(axis=1)                                   # (B, 5)
             true_states = _states(np.where(self.active[..., None], self._truth, 0.0)[:, :, None, :])
             row = (q[rows[..., 0], np.arange(3)[None], true_states[..., 0]]
-                   + (total[:, None] - q_sample))
+                   + (total[:, None] - q_now))
             a_e = np.argmax(total, axis=1)
             lost = row.max(axis=2) - row[np.arange(self.B), :, a_e]
             realised = np.where(self.active, lost, np.nan)
-        if self._horizon > 1:   # Eq. 11 prices the beliefs grown to the horizon (gaze.py)
-            per_sample, q_sample = values(self.P + (self._horizon - 1) * self.last_q)
         if self.config.expectation == "samples":
             q_e = q_sample
         else:

@@ -152,6 +152,9 @@ class GazeScheduler:
     needs_truth = False
     """True: ``choose`` needs ``true_states`` (privileged perception only)."""
 
+    uses_horizon = False
+    """True: ``choose`` samples the beliefs grown to its ``horizon`` (module docstring)."""
+
     def choose(self, names: Sequence[str], trackers: Mapping, q_tables: Mapping[str, np.ndarray],
                state_fn: Mapping[str, Callable[[np.ndarray], np.ndarray]],
                rng: np.random.Generator, true_states: Mapping[str, int] | None = None) -> str:
@@ -181,13 +184,13 @@ class UncertaintyGaze(GazeScheduler):
         self.last_losses: dict[str, float] = {}
         """Eq. 11 losses of the last choose() call (for logging)."""
 
-    _uses_horizon = True
+    uses_horizon = True
 
     def choose(self, names, trackers, q_tables, state_fn, rng, true_states=None) -> str:
         names = list(names)
         if not names:
             raise ValueError("names=[]: need at least one active module")
-        h = self.horizon if self._uses_horizon else 1
+        h = self.horizon if self.uses_horizon else 1
         samples = {n: np.asarray(state_fn[n](trackers[n].sample(rng, self.n_samples, h)), int)
                    for n in names}
         self.last_losses = self._losses(names, trackers, {n: q_tables[n] for n in names},
@@ -206,7 +209,7 @@ class ClairvoyantGaze(UncertaintyGaze):
     are not used)."""
     name = "clairvoyant"
     needs_truth = True
-    _uses_horizon = False
+    uses_horizon = False
 
     def _losses(self, names, trackers, q_tables, state_fn, samples, true_states):
         if true_states is None or any(n not in true_states for n in names):
@@ -269,6 +272,8 @@ SAMPLING_GAZE_NAMES = tuple(n for n, c in GAZE.items() if issubclass(c, Uncertai
 """Schedulers that draw belief samples (and take n_samples, expectation)."""
 TRUTH_GAZE_NAMES = tuple(n for n, c in GAZE.items() if c.needs_truth)
 """Schedulers that read the true states (privileged perception only)."""
+HORIZON_GAZE_NAMES = tuple(n for n, c in GAZE.items() if c.uses_horizon)
+"""Schedulers that read ``gaze_horizon`` ("uncertainty")."""
 MODEL_GAZE_NAMES = ("uncertainty", "round-robin", "random")
 """The schedulers of the paper's Fig. 3B (eval-gaze's default); "clairvoyant" and
 "walkway-only" are yardsticks."""
