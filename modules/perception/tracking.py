@@ -70,6 +70,7 @@ import dataclasses
 
 import numpy as np
 
+from modules.errors import UserError
 from modules.perception.measurement import Measurement
 
 
@@ -135,9 +136,10 @@ class TrackerConfig:
 
 
 def check_horizon(horizon) -> None:
-    """Raise ValueError unless ``horizon`` (the gaze horizon, steps) is an integer >= 1."""
+    """Raise ``UserError`` (a ``ValueError``: one line for the CLI) unless ``horizon``
+    (the gaze horizon, steps) is an integer >= 1."""
     if isinstance(horizon, bool) or int(horizon) != horizon or horizon < 1:
-        raise ValueError(f"gaze_horizon={horizon!r}: must be an integer >= 1")
+        raise UserError(f"gaze_horizon={horizon!r}: must be an integer >= 1")
 
 
 def wrap(a):

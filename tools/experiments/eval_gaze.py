@@ -124,10 +124,7 @@ class EvalGazeConfig:
                 raise UserError(f"{f}={getattr(self, f)!r}: must be an integer >= 1")
         if int(self.min_visits) != self.min_visits or self.min_visits < 0:
             raise UserError(f"min_visits={self.min_visits!r}: must be an integer >= 0")
-        try:
-            check_horizon(self.gaze_horizon)
-        except ValueError as e:
-            raise UserError(str(e)) from None
+        check_horizon(self.gaze_horizon)
         if not self.seeds or len(set(self.seeds)) != len(self.seeds) or min(self.seeds) < 0:
             raise UserError(f"seeds={self.seeds!r}: must be distinct integers >= 0")
         for f in ("noise", "growth"):

@@ -113,10 +113,7 @@ class TrainConfig(AgentConfig):
         if isinstance(self.min_visits, bool) or int(self.min_visits) != self.min_visits \
                 or self.min_visits < 0:
             raise UserError(f"min_visits={self.min_visits!r}: must be an integer >= 0")
-        try:
-            check_horizon(self.gaze_horizon)
-        except ValueError as e:
-            raise UserError(str(e)) from None
+        check_horizon(self.gaze_horizon)
         if not 0 < self.object_field_deg <= 180:
             raise UserError(f"object_field_deg={self.object_field_deg!r}: must be in (0, 180]")
         if self.policy not in ("softmax", "random"):
