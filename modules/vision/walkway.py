@@ -1,6 +1,7 @@
 """Walkway routine: grey strip on green grass -> (offset_m, heading_rad).
 
-Method. Grey (low saturation) and grass (green hue) masks; an edge point is the
+Method. Grey (low saturation) and grass (green hue) masks, without specks of fewer
+than ``min_blob_px`` pixels; an edge point is the
 boundary between a grey pixel and a 4-neighbouring grass pixel (sub-pixel neutral:
 the shared pixel side). Edge points below the horizon and within max_edge_range_m
 (fallback_range_m if too few) are back-projected onto the ground plane z = 0 together with the direction towards
@@ -11,6 +12,8 @@ labelled right or left edge by the side its grey neighbour lies on; a weighted
 Gauss-Newton fit of (theta, c_L, c_R) with a soft width prior (c_L - c_R = width_m)
 and 3-sigma outlier trimming refines it. Weights come from the pixel noise propagated
 to the ground (so far points count less). The prior also makes one visible edge enough.
+A fit whose width is more than ``max_width_error_m`` from the prior is refused (not
+seen): its edge points were given to the wrong sides.
 
 offset_m = -(c_L + c_R) / 2 (signed distance of the avatar root, the ground-frame
 origin, to the left of the centre line); heading_rad = -angle(t) (avatar heading minus
@@ -91,6 +94,16 @@ class WalkwayRoutineConfig:
     """After the direction search, edge points whose step to the grey side is more
     along the walkway than across (|cos| to the normal below this) are dropped: they
     lie on a walkway end or an occluder, not on a side edge."""
+    min_blob_px: int = 4
+    """Grey or grass specks of fewer pixels (8-connected) are dropped from their mask
+    before the edges are found: a lone grey pixel in the grass near the feet gives four
+    heavily weighted edge points off both edges, enough to turn the direction search
+    (docs/gaze.md, a rendered walkway-only episode); 0 or 1 = keep every pixel."""
+    max_width_error_m: float = 0.6
+    """A fit whose width c_L - c_R is farther than this from width_m (4 s.d. of the
+    width prior by default) is refused as not seen (extras["refused"] = "width"): its
+    edges were mislabelled (fits of the default scenes lie within 0.04 m of width_m,
+    refused ones collapse to 0.1 m or less)."""
 
     def __post_init__(self):
         for f in ("grey_sat_max", "grey_val_min", "grass_sat_min", "grass_val_min"):
@@ -114,6 +127,10 @@ class WalkwayRoutineConfig:
                              f"curvature_steps={self.curvature_steps}, straight_below_sigmas="
                              f"{self.straight_below_sigmas}, grid_points={self.grid_points}: "
                              "must be >= 0, > 0, >= 1, >= 0, >= 3")
+        if self.min_blob_px < 0:
+            raise ValueError(f"min_blob_px={self.min_blob_px}: must be >= 0")
+        if not self.max_width_error_m > 0:
+            raise ValueError(f"max_width_error_m={self.max_width_error_m}: must be > 0")
         if self.min_edge_points < 3:
             raise ValueError(f"min_edge_points={self.min_edge_points}: must be >= 3")
         if not 0.0 <= self.side_min_cos < 1.0:
@@ -136,6 +153,16 @@ def edge_points(grey: np.ndarray, grass: np.ndarray):
     return np.concatenate(pts), np.concatenate(side)
 
 
+def _drop_specks(mask: np.ndarray, min_px: int) -> np.ndarray:
+    """``mask`` without its 8-connected components of fewer than ``min_px`` pixels."""
+    if min_px <= 1 or not mask.any():
+        return mask
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(mask.view(np.uint8), connectivity=8)
+    small = stats[:, cv2.CC_STAT_AREA] < min_px
+    small[0] = False   # label 0 is the background
+    return mask & ~small[labels] if small.any() else mask
+
+
 class WalkwayRoutine:
     """Fit the walkway's two edges on the ground plane; see the module docstring."""
 
@@ -148,7 +175,7 @@ class WalkwayRoutine:
         grey = cv2.inRange(hsv, (0, 0, c.grey_val_min), (180, c.grey_sat_max, 255)) > 0
         grass = cv2.inRange(hsv, (c.grass_hue_min, c.grass_sat_min, c.grass_val_min),
                             (c.grass_hue_max, 255, 255)) > 0
-        return grey, grass
+        return _drop_specks(grey, c.min_blob_px), _drop_specks(grass, c.min_blob_px)
 
     def measure(self, rgb: np.ndarray, intrinsics: Mapping, cam_position, cam_rot, *,
                 heading_prior_rad: float = 0.0, hsv: np.ndarray | None = None) -> Measurement:
@@ -181,6 +208,9 @@ class WalkwayRoutine:
         if fit is None:
             return Measurement.not_seen(n_edge_points=len(p))
         theta, kappa, c_l, c_r, cov4, n_l, n_r = fit
+        if abs((c_l - c_r) - c.width_m) > c.max_width_error_m:
+            return Measurement.not_seen(n_edge_points=len(p), refused="width",
+                                        width_m=c_l - c_r)
         # choose the direction branch nearest the prior: heading = -theta (walked the other
         # way the reference circle turns the other way and left and right swap)
         if abs(wrap_angle(-theta - heading_prior_rad)) > abs(wrap_angle(-(theta + np.pi) - heading_prior_rad)):

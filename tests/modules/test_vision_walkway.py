@@ -7,7 +7,7 @@ from vision_scenes import Pose, SceneRenderer, scene_xml
 
 from modules import discretize as dz
 from modules.vision import WalkwayRoutine, WalkwayRoutineConfig
-from modules.vision.walkway import signed_distance
+from modules.vision.walkway import _drop_specks, signed_distance
 
 pytestmark = pytest.mark.render
 
@@ -89,6 +89,10 @@ def test_edge_lines_project_onto_the_image(scene):
 def test_input_validation():
     with pytest.raises(ValueError, match="max_edge_points"):
         WalkwayRoutineConfig(min_edge_points=10, max_edge_points=5)
+    with pytest.raises(ValueError, match="min_blob_px=-1"):
+        WalkwayRoutineConfig(min_blob_px=-1)
+    with pytest.raises(ValueError, match="max_width_error_m=0"):
+        WalkwayRoutineConfig(max_width_error_m=0)
     with pytest.raises(ValueError, match="uint8"):
         WalkwayRoutine().measure(np.zeros((4, 4, 3), np.float32), {}, np.zeros(3), np.eye(3))
 
@@ -163,3 +167,48 @@ def test_distance_derivatives_match_finite_differences():
         num_k = (signed_distance(p, theta, kappa + h)[0] - signed_distance(p, theta, kappa - h)[0]) / (2 * h)
         np.testing.assert_allclose(d_theta, num_t, atol=1e-6)
         np.testing.assert_allclose(d_kappa, num_k, atol=1e-5)
+
+
+# 0.74 m left of the centre line, heading -4 deg, looking 31 deg down: a rendered
+# walkway-only episode (policy seed 1, scene 305) at step 79, where one grey pixel in the
+# grass by the feet turned the fit to -78 deg and the walkway belief to its mirror image
+# for the rest of the episode (docs/gaze.md)
+EDGE_POSE = Pose(y_m=0.74, heading_rad=np.deg2rad(-4.0), cam_offset=(0.0, 0.0, 1.869),
+                 pitch_deg=31.2, yaw_deg=0.7)
+
+
+def _speck_frame(scene, u, v):
+    rgb = scene.render(EDGE_POSE).copy()
+    assert rgb[v, u, 1] > rgb[v, u, 0] + 30   # grass there
+    rgb[v, u] = (89, 89, 89)
+    return rgb
+
+
+@pytest.mark.parametrize("u, v", [(30, 91), (20, 90)])
+def test_a_grey_speck_in_the_grass_does_not_turn_the_fit(scene, u, v):
+    rgb = _speck_frame(scene, u, v)
+    pos, rot = EDGE_POSE.camera_in_ground()
+    kept = WalkwayRoutine(WalkwayRoutineConfig(min_blob_px=0, max_width_error_m=1e9)).measure(
+        rgb, scene.intrinsics, pos, rot)
+    assert abs(np.rad2deg(kept.value[1]) + 4.0) > 30.0   # the speck alone turns it
+    m = WalkwayRoutine().measure(rgb, scene.intrinsics, pos, rot)
+    assert abs(m.value[0] - 0.74) < 0.05 and abs(np.rad2deg(m.value[1]) + 4.0) < 1.0
+
+
+def test_a_fit_with_an_implausible_width_is_refused(scene):
+    """Mislabelled edges collapse the width; such a fit is not seen rather than trusted."""
+    rgb = _speck_frame(scene, 30, 91)
+    pos, rot = EDGE_POSE.camera_in_ground()
+    m = WalkwayRoutine(WalkwayRoutineConfig(min_blob_px=0)).measure(rgb, scene.intrinsics, pos,
+                                                                     rot)
+    assert not m.seen and m.extras["refused"] == "width" and abs(m.extras["width_m"] - 2.0) > 0.6
+    assert np.isnan(m.value).all()
+
+
+def test_drop_specks_removes_components_below_the_size():
+    mask = np.zeros((8, 8), bool)
+    mask[0, 0] = mask[1, 1] = mask[2, 2] = True      # 3 pixels, 8-connected: dropped
+    mask[5:7, 5:7] = True                            # 4 pixels: kept
+    out = _drop_specks(mask, 4)
+    assert not out[:3, :3].any() and out[5:7, 5:7].all() and out.sum() == 4
+    assert _drop_specks(mask, 0) is mask and _drop_specks(mask, 3).sum() == 7
