@@ -157,7 +157,7 @@ def _drop_specks(mask: np.ndarray, min_px: int) -> np.ndarray:
     """``mask`` without its 8-connected components of fewer than ``min_px`` pixels."""
     if min_px <= 1 or not mask.any():
         return mask
-    n, labels, stats, _ = cv2.connectedComponentsWithStats(mask.view(np.uint8), connectivity=8)
+    _, labels, stats, _ = cv2.connectedComponentsWithStats(mask.view(np.uint8), connectivity=8)
     small = stats[:, cv2.CC_STAT_AREA] < min_px
     small[0] = False   # label 0 is the background
     return mask & ~small[labels] if small.any() else mask
