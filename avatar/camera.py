@@ -67,13 +67,17 @@ def fast_scene_flags(renderer: mujoco.Renderer) -> None:
 
 
 def scene_option(*, hide_walker: bool) -> mujoco.MjvOption:
-    """MjvOption showing geom groups 0-2 and ``WALKER_GEOM_GROUP``; optionally hiding the walker."""
+    """MjvOption showing geom groups 0-2 and ``WALKER_GEOM_GROUP``; optionally hiding the
+    walker: its geoms, and every site (markers, not things an eye sees; the CMU walker's
+    ``lwrist`` and ``root`` sites are grey spheres in site group 0, and the wrist one
+    showed as a grey pixel in the grass that turned the walkway routine's fit)."""
     option = mujoco.MjvOption()
     option.geomgroup[:3] = 1
     option.geomgroup[WALKER_GEOM_GROUP] = 1
     if hide_walker:
         for group in _HIDDEN_EGO_GROUPS:
             option.geomgroup[group] = 0
+        option.sitegroup[:] = 0
     return option
 
 

@@ -112,6 +112,27 @@ def test_ego_view_contains_no_walker_pixels(look):
     ego.close()
 
 
+def test_ego_view_contains_no_sites():
+    """The walker's grey wrist site is a sphere in site group 0: the eye must not see it."""
+    avatar, physics = _scene()
+    site = "walker/lwrist"
+    avatar.look_at(physics, physics.named.data.site_xpos[site].copy())
+    body_hidden = cam.scene_option(hide_walker=True)
+    body_hidden.sitegroup[:] = 1   # the ego view before sites were hidden: the body's
+    renderer = mujoco.Renderer(physics.model.ptr, 120, 160)   # geoms hide the site
+    renderer.update_scene(physics.data.ptr, camera=avatar.camera_id(physics),
+                          scene_option=body_hidden)
+    renderer.enable_segmentation_rendering()
+    is_site = renderer.render()[..., 1] == int(mujoco.mjtObj.mjOBJ_SITE)
+    renderer.close()
+    assert is_site.sum() > 0   # control: seen when only the geoms are hidden
+    ego = cam.EgoCamera(physics, avatar, width=160, height=120, segmentation=True)
+    seg = ego.render_segmentation()
+    ego.close()
+    assert not np.any(seg[..., 1] == int(mujoco.mjtObj.mjOBJ_SITE))
+    assert np.any(seg[..., 1] == int(mujoco.mjtObj.mjOBJ_GEOM))
+
+
 def test_depth_matches_the_ground_distance_along_the_axis():
     avatar, physics = _scene(n_props=0)
     ego = cam.EgoCamera(physics, avatar, width=128, height=96, depth=True)
