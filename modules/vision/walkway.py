@@ -98,7 +98,8 @@ class WalkwayRoutineConfig:
     """Grey or grass specks of fewer pixels (8-connected) are dropped from their mask
     before the edges are found: a lone grey pixel in the grass near the feet gives four
     heavily weighted edge points off both edges, enough to turn the direction search
-    (docs/gaze.md, a rendered walkway-only episode); 0 or 1 = keep every pixel."""
+    (docs/gaze.md, a rendered walkway-only episode, where the pixel was the walker's
+    wrist site, no longer rendered); 0 or 1 = keep every pixel."""
     max_width_error_m: float = 0.6
     """A fit whose width c_L - c_R is farther than this from width_m (4 s.d. of the
     width prior by default) is refused as not seen (extras["refused"] = "width"): its

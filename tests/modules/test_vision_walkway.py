@@ -171,8 +171,9 @@ def test_distance_derivatives_match_finite_differences():
 
 # 0.74 m left of the centre line, heading -4 deg, looking 31 deg down: a rendered
 # walkway-only episode (policy seed 1, scene 305) at step 79, where one grey pixel in the
-# grass by the feet turned the fit to -78 deg and the walkway belief to its mirror image
-# for the rest of the episode (docs/gaze.md)
+# grass by the feet (the walker's wrist site, which the eye camera drew then) turned the
+# fit to -78 deg and the walkway belief to its mirror image for the rest of the episode
+# (docs/gaze.md)
 EDGE_POSE = Pose(y_m=0.74, heading_rad=np.deg2rad(-4.0), cam_offset=(0.0, 0.0, 1.869),
                  pitch_deg=31.2, yaw_deg=0.7)
 
