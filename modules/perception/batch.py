@@ -34,8 +34,9 @@ from modules.perception.core import (OBJECT_CENTRE_Z_M, PerceptionConfig, Percep
 from modules.perception.fovea import field_coverage, foveal_nearest
 from modules.perception.gaze import (HORIZON_GAZE_NAMES, SAMPLING_GAZE_NAMES,
                                      TRUTH_GAZE_NAMES, _TIE_TOL)
-from modules.perception.tracking import (closer_region, grown_unknown, identity_p_other,
-                                         observed_unknown, region_area, wrap)
+from modules.perception.tracking import (closer_region, grown_cov, grown_unknown,
+                                         identity_p_other, observed_unknown, region_area,
+                                         wrap)
 from modules.perception.measurement import Measurement
 
 _W = MODULES.index("walkway")
@@ -419,7 +420,7 @@ class PerceptionBatch:
             return per_sample, np.where(self.active[..., None], per_sample.mean(axis=2), 0.0)
 
         h = self._horizon   # Eq. 11 prices the beliefs grown to the horizon (gaze.py)
-        per_sample, q_sample = values(self.P if h == 1 else self.P + (h - 1) * self.last_q)
+        per_sample, q_sample = values(grown_cov(self.P, self.last_q, h))
         realised = None
         if not self.renders:   # the truth of this step is known (privileged)
             q_now = q_sample if h == 1 else values(self.P)[1]   # the present beliefs' Q^E

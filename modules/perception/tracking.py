@@ -142,6 +142,15 @@ def check_horizon(horizon) -> None:
         raise UserError(f"gaze_horizon={horizon!r}: must be an integer >= 1")
 
 
+def grown_cov(p, last_q, horizon: int = 1):
+    """The covariance after ``horizon`` - 1 more unattended steps like the last one:
+    p + (horizon - 1) last_q (the gaze horizon's extension of Eq. 11; module docstring of
+    ``modules.perception.gaze``). Any shapes that broadcast: one tracker's (2, 2) or the
+    batch's (B, 3, 2, 2); horizon 1 returns ``p`` itself."""
+    check_horizon(horizon)
+    return p if horizon == 1 else p + (horizon - 1) * last_q
+
+
 def wrap(a):
     """Wrap radians to [-pi, pi)."""
     return (np.asarray(a, float) + np.pi) % (2.0 * np.pi) - np.pi
@@ -276,8 +285,7 @@ class _Tracker:
     def horizon_cov(self, horizon: int = 1) -> np.ndarray:
         """(2, 2) the covariance after ``horizon`` - 1 more unattended steps like the last:
         P + (horizon - 1) last_q (the mean is not moved; horizon 1: P)."""
-        check_horizon(horizon)
-        return self.kf.P if horizon == 1 else self.kf.P + (horizon - 1) * self.last_q
+        return grown_cov(self.kf.P, self.last_q, horizon)
 
     def _gaussian(self, rng: np.random.Generator, n: int, horizon: int = 1) -> np.ndarray:
         """(n, 2) samples of N(mean, horizon_cov(horizon)) (Cholesky with a tiny jitter)."""
