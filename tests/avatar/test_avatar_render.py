@@ -90,6 +90,19 @@ def test_look_ahead_pitches_the_camera_down():
     ego.close()
 
 
+def _eye_segmentation(physics, avatar, option, width: int = 160, height: int = 120):
+    """(H, W, 2) segmentation from the eye camera's pose with scene option ``option``, for
+    the controls: views that EgoCamera, which always hides the walker, cannot give."""
+    renderer = mujoco.Renderer(physics.model.ptr, height, width)
+    try:
+        renderer.update_scene(physics.data.ptr, camera=avatar.camera_id(physics),
+                              scene_option=option)
+        renderer.enable_segmentation_rendering()
+        return renderer.render()
+    finally:
+        renderer.close()
+
+
 @pytest.mark.parametrize("look", ["feet", "ahead", "hand"])
 def test_ego_view_contains_no_walker_pixels(look):
     avatar, physics = _scene()
@@ -103,12 +116,8 @@ def test_ego_view_contains_no_walker_pixels(look):
     assert np.any(seg[..., 1] == int(mujoco.mjtObj.mjOBJ_GEOM))  # the floor is there
     # Control: the same camera without hiding the walker does see the body.
     if look in ("feet", "hand"):
-        renderer = mujoco.Renderer(physics.model.ptr, 120, 160)
-        renderer.update_scene(physics.data.ptr, camera=avatar.camera_id(physics),
-                              scene_option=cam.scene_option(hide_walker=False))
-        renderer.enable_segmentation_rendering()
-        assert _walker_pixels(renderer.render(), avatar, physics) > 50
-        renderer.close()
+        seen = _eye_segmentation(physics, avatar, cam.scene_option(hide_walker=False))
+        assert _walker_pixels(seen, avatar, physics) > 50
     ego.close()
 
 
@@ -117,15 +126,10 @@ def test_ego_view_contains_no_sites():
     avatar, physics = _scene()
     site = "walker/lwrist"
     avatar.look_at(physics, physics.named.data.site_xpos[site].copy())
-    body_hidden = cam.scene_option(hide_walker=True)
-    body_hidden.sitegroup[:] = 1   # the ego view before sites were hidden: the body's
-    renderer = mujoco.Renderer(physics.model.ptr, 120, 160)   # geoms hide the site
-    renderer.update_scene(physics.data.ptr, camera=avatar.camera_id(physics),
-                          scene_option=body_hidden)
-    renderer.enable_segmentation_rendering()
-    is_site = renderer.render()[..., 1] == int(mujoco.mjtObj.mjOBJ_SITE)
-    renderer.close()
-    assert is_site.sum() > 0   # control: seen when only the geoms are hidden
+    geoms_hidden = cam.scene_option(hide_walker=True)
+    geoms_hidden.sitegroup[:] = 1   # the eye view before sites were hidden
+    seen = _eye_segmentation(physics, avatar, geoms_hidden)
+    assert np.any(seen[..., 1] == int(mujoco.mjtObj.mjOBJ_SITE))   # control
     ego = cam.EgoCamera(physics, avatar, width=160, height=120, segmentation=True)
     seg = ego.render_segmentation()
     ego.close()
