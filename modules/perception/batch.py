@@ -52,6 +52,14 @@ def _states(samples: np.ndarray) -> np.ndarray:
     return np.swapaxes(module_states(np.swapaxes(samples, -3, -2)), -1, -2)
 
 
+def _eq11(per_sample: np.ndarray, q_e: np.ndarray) -> np.ndarray:
+    """(B, 3) Eq. 11 losses (``gaze.eq11_losses``) from the Q of the belief samples
+    (B, 3, n, 5) and the modules' Q^E (B, 3, 5) (zeros where inactive)."""
+    total = q_e.sum(axis=1)
+    best = _max_last(per_sample + (total[:, None] - q_e)[:, :, None, :])
+    return best.mean(axis=2) - total.max(axis=1)[:, None]
+
+
 def _max_last(x: np.ndarray) -> np.ndarray:
     """``x.max(axis=-1)`` as a chain of elementwise maxima (exact; a reduction over a
     short last axis costs ~10x more)."""
@@ -120,6 +128,7 @@ class PerceptionBatch:
         self.tc = config.tracker_config()
         self._n = config.n_samples if config.gaze in SAMPLING_GAZE_NAMES else 0
         self._horizon = config.gaze_horizon if config.gaze in HORIZON_GAZE_NAMES else 1
+        self._gain = config.gaze in HORIZON_GAZE_NAMES and config.gaze_price == "gain"
         c, t = config, self.tc
         self._turn_sd = np.deg2rad(c.turn_sd_deg)
         self._k_turn = np.deg2rad(t.turn_sd_deg) ** 2
@@ -408,22 +417,23 @@ class PerceptionBatch:
         normals, swaps = self._draw_samples()
         rows = np.arange(self.B)[:, None, None]
 
-        def values(cov):   # (B, 3, n, 5) Q of the belief samples, (B, 3, 5) their mean
+        def values(cov, identity=True):   # (B, 3, n, 5) Q of the samples, (B, 3, 5) mean
             chol = np.linalg.cholesky(cov + 1e-12 * _EYE)
             pts = self.x[:, :, None, :] + np.matmul(normals, np.swapaxes(chol, -1, -2))
             vals = pts.copy()
             vals[:, _OBJ] = _polar(pts[:, _OBJ])
             vals[:, _W, :, 1] = wrap(pts[:, _W, :, 1])
-            for b, i, other, closer in swaps:   # identity: samples of another, closer object
+            for b, i, other, closer in swaps if identity else ():   # another, closer object
                 vals[b, i, other] = closer
             per_sample = q[rows, np.arange(3)[None, :, None], _states(vals)]
             return per_sample, np.where(self.active[..., None], per_sample.mean(axis=2), 0.0)
 
         h = self._horizon   # Eq. 11 prices the beliefs grown to the horizon (gaze.py)
-        per_sample, q_sample = values(grown_cov(self.P, self.last_q, h))
+        gain = self._gain
+        per_sample, q_sample = values(grown_cov(self.P, self.last_q, 1 if gain else h))
         realised = None
         if not self.renders:   # the truth of this step is known (privileged)
-            q_now = q_sample if h == 1 else values(self.P)[1]   # the present beliefs' Q^E
+            q_now = q_sample if h == 1 or gain else values(self.P)[1]   # present Q^E
             total = q_now.sum(axis=1)                                   # (B, 5)
             true_states = _states(np.where(self.active[..., None], self._truth, 0.0)[:, :, None, :])
             row = (q[rows[..., 0], np.arange(3)[None], true_states[..., 0]]
@@ -436,10 +446,19 @@ class PerceptionBatch:
         else:
             q_e = q[np.arange(self.B)[:, None], np.arange(3)[None], self._mean_states()]
             q_e = np.where(self.active[..., None], q_e, 0.0)
-        total = q_e.sum(axis=1)
-        baseline = total.max(axis=1)
-        best = _max_last(per_sample + (total[:, None] - q_e)[:, :, None, :])
-        eq11 = np.where(self.active, best.mean(axis=2) - baseline[:, None], np.nan)
+        price = _eq11(per_sample, q_e)
+        for k in range(2, h + 1) if gain else ():   # gaze.eq11_gains, the same sums
+            per_sample, q_e = values(grown_cov(self.P, self.last_q, k))
+            price += _eq11(per_sample, q_e)
+            per_known, q_known = values(grown_cov(np.zeros_like(self.P), self.last_q, k),
+                                        identity=False)
+            for i in range(3):   # module i known now, the others unattended
+                q_i = q_e.copy()
+                q_i[:, i] = q_known[:, i]
+                total = q_i.sum(axis=1)
+                best = _max_last(per_known[:, i] + (total - q_known[:, i])[:, None, :])
+                price[:, i] -= best.mean(axis=1) - total.max(axis=1)
+        eq11 = np.where(self.active, price, np.nan)
         losses = np.where(self.active, realised if clairvoyant else eq11, -np.inf)
         top = losses >= losses.max(axis=1, keepdims=True) - _TIE_TOL
         fixated = np.argmax(top, axis=1)

@@ -46,7 +46,7 @@ from modules.constants import MODULES, OBJECT_TRUTH_KEYS
 from modules.discretize import module_state, object_state, walkway_state
 from modules.frames import ground_to_world, wrap_angle
 from modules.perception.fovea import OBJECT_CENTRE_Z_M, field_coverage, foveal_nearest
-from modules.perception.gaze import GAZE_NAMES, TRUTH_GAZE_NAMES, make_gaze
+from modules.perception.gaze import GAZE_NAMES, TRUTH_GAZE_NAMES, check_price, make_gaze
 from modules.perception.tracking import (ObjectTracker, TrackerConfig, WalkwayTracker,
                                          check_horizon, closer_region)
 from modules.perception.measurement import Measurement
@@ -75,6 +75,10 @@ class PerceptionConfig:
     """Eq. 11 prices each belief as it will be after this many unattended steps: covariance
     + (gaze_horizon - 1) x the last step's process noise (modules.perception.gaze); 1 = the
     paper's one-step Eq. 11. Only the "uncertainty" scheduler reads it."""
+    gaze_price: str = "loss"
+    """What the "uncertainty" scheduler prices (modules.perception.gaze.GAZE_PRICES): "loss"
+    = Eq. 11 (each belief's loss at the horizon), "gain" = the loss a look avoids over the
+    gaze_horizon steps until the next look (an extension; needs expectation="samples")."""
     noise: float = 1.0
     """Multiplies the foveal measurement noise s.d.s below (privileged mode)."""
     distance_sd_m: float = 0.1
@@ -127,6 +131,7 @@ class PerceptionConfig:
         if self.expectation not in ("samples", "mean"):
             raise ValueError(f"expectation={self.expectation!r}: must be 'samples' or 'mean'")
         check_horizon(self.gaze_horizon)
+        check_price(self.gaze_price, self.expectation)
         for f in ("noise", "distance_sd_m", "distance_sd_frac", "angle_sd_deg", "offset_sd_m",
                   "heading_sd_deg", "growth", "turn_sd_deg", "forward_sd_frac", "lateral_sd_m",
                   "avatar_turn_sd_deg", "periphery_sd_deg", "periphery_sd_frac"):
@@ -223,7 +228,8 @@ class Perception:
         self.renders = config.mode == "rendered"
         self.rng = rng
         self.gaze = make_gaze(config.gaze, n_samples=config.n_samples,
-                              expectation=config.expectation, horizon=config.gaze_horizon)
+                              expectation=config.expectation, horizon=config.gaze_horizon,
+                              price=config.gaze_price)
         self._vision = vision
         self._tracker_config = config.tracker_config()
         self.active: tuple[str, ...] = ()

@@ -43,6 +43,21 @@ come from N(mean_b, P_b + (H - 1) Q_b), Q_b the process noise of b's last predic
 extrapolated). The module whose belief would cost the most if left unattended for H
 steps gets the look.
 
+``price="gain"`` (an extension, not the paper's) prices instead what a look AVOIDS over
+the H steps until the module is looked at again: the belief left unattended costs
+loss_b(h) on step h = 1..H (samples of N(mean_b, P_b + (h - 1) Q_b), identity hazard as
+now), while a look now makes s_b known, as Eq. 11 assumes, and the known state then
+drifts (samples of N(mean_b, (h - 1) Q_b), no identity hazard), so
+
+    gain_b = sum_{h=1..H} loss_b(h) - sum_{h=2..H} known_b(h)                  (``eq11_gains``)
+
+(known_b(1) = 0: a known state costs nothing). H = 1 is Eq. 11 exactly. A look's worth
+then counts every step its information serves: a lost object tracker whose belief costs
+L per step is worth ~H L; a tracked belief's excess covariance P_b persists too, worth
+less on each later step as the drift swamps it. All H beliefs come from the same random
+numbers (``tracking._Tracker.draw``). Measured on rendered validation scenes it does worse
+than "loss" (docs/gaze.md, 2026-12-24).
+
 All schedulers share ``choose(names, trackers, q_tables, state_fn, rng, true_states=None)``;
 only ``ClairvoyantGaze`` reads ``true_states`` ({name: state of the ground truth}).
 """
@@ -52,9 +67,24 @@ from collections.abc import Callable, Mapping, Sequence
 
 import numpy as np
 
-from modules.perception.tracking import check_horizon
+from modules.errors import UserError
+from modules.perception.tracking import check_horizon, grown_cov
 
 _TIE_TOL = 1e-9
+
+GAZE_PRICES = ("loss", "gain")
+"""``UncertaintyGaze``'s prices of a look (module docstring): "loss" = Eq. 11 (of the belief
+at the horizon), "gain" = the Eq. 11 loss a look avoids over the horizon."""
+
+
+def check_price(price: str, expectation: str = "samples") -> None:
+    """Raise ``UserError`` (one line for the CLI) unless ``price`` is one of ``GAZE_PRICES``
+    and, for "gain", expectation is "samples"."""
+    if price not in GAZE_PRICES:
+        raise UserError(f"gaze_price={price!r}: must be one of {', '.join(GAZE_PRICES)}")
+    if price == "gain" and expectation != "samples":
+        raise UserError(f"gaze_price='gain' with expectation={expectation!r}: "
+                        "gain needs expectation='samples'")
 
 MIN_VISITS = 20
 """Default of ``learned_tables``' min_visits in ``walter train --min-visits`` (the tables it
@@ -87,6 +117,30 @@ def eq11_losses(q_tables: Mapping[str, np.ndarray], samples: Mapping[str, np.nda
     baseline = float(total.max())  # = sum_i Q_i^E(a_E)
     return {b: float(np.mean(np.max(per_sample[b] + (total - q_e[b]), axis=1)) - baseline)
             for b in names}
+
+
+def eq11_gains(q_tables: Mapping[str, np.ndarray], unattended: Sequence[Mapping[str, np.ndarray]],
+               known: Sequence[Mapping[str, np.ndarray]]) -> dict[str, float]:
+    """Price ``"gain"`` of every module (module docstring): the Eq. 11 loss a look avoids
+    over the H steps until the next look, expectation="samples".
+
+    q_tables: {name: (n_states, n_actions)}; unattended: H dicts {name: (n,) int}, the
+    sampled states of every belief grown h - 1 unattended steps (h = 1..H); known: H - 1
+    dicts {name: (n,) int}, the sampled states of each belief known now and grown h - 1
+    steps (h = 2..H). On step h module b's known belief is priced against the others'
+    unattended ones. Returns {name: gain_b} (Q units); H = 1 gives ``eq11_losses``.
+    """
+    if len(known) != len(unattended) - 1:
+        raise ValueError(f"known: {len(known)} steps, must be one fewer than unattended's "
+                         f"{len(unattended)}")
+    gains = dict.fromkeys(q_tables, 0.0)
+    for h, samples in enumerate(unattended):
+        for b, loss in eq11_losses(q_tables, samples).items():
+            gains[b] += loss
+        if h:
+            for b in q_tables:
+                gains[b] -= eq11_losses(q_tables, {**samples, b: known[h - 1][b]})[b]
+    return gains
 
 
 def realised_losses(q_tables: Mapping[str, np.ndarray], samples: Mapping[str, np.ndarray],
@@ -172,15 +226,20 @@ class UncertaintyGaze(GazeScheduler):
     """Fixate the module whose state uncertainty costs the most expected reward (Eq. 11)."""
     name = "uncertainty"
 
-    def __init__(self, n_samples: int = 32, expectation: str = "samples", horizon: int = 1):
+    def __init__(self, n_samples: int = 32, expectation: str = "samples", horizon: int = 1,
+                 price: str = "loss"):
         """horizon: price each belief as it will be after horizon - 1 more unattended steps
-        (``tracking.check_horizon``; module docstring); 1 = the paper's Eq. 11."""
+        (``tracking.check_horizon``; module docstring); 1 = the paper's Eq. 11. price:
+        "loss" (the belief's Eq. 11 loss at the horizon) or "gain" (the loss a look avoids
+        over the horizon; needs expectation="samples"; ``check_price``)."""
         if n_samples < 1:
             raise ValueError(f"n_samples={n_samples!r}: must be an integer >= 1")
         if expectation not in ("samples", "mean"):
             raise ValueError(f"expectation={expectation!r}: must be 'samples' or 'mean'")
         check_horizon(horizon)
+        check_price(price, expectation)
         self.n_samples, self.expectation, self.horizon = int(n_samples), expectation, int(horizon)
+        self.price = price
         self.last_losses: dict[str, float] = {}
         """Eq. 11 losses of the last choose() call (for logging)."""
 
@@ -191,10 +250,22 @@ class UncertaintyGaze(GazeScheduler):
         if not names:
             raise ValueError("names=[]: need at least one active module")
         h = self.horizon if self.uses_horizon else 1
-        samples = {n: np.asarray(state_fn[n](trackers[n].sample(rng, self.n_samples, h)), int)
-                   for n in names}
-        self.last_losses = self._losses(names, trackers, {n: q_tables[n] for n in names},
-                                        state_fn, samples, true_states)
+        q = {n: q_tables[n] for n in names}
+        if self.uses_horizon and self.price == "gain":
+            draws = {n: trackers[n].draw(rng, self.n_samples) for n in names}
+
+            def states(n, cov, identity=True):
+                return np.asarray(state_fn[n](trackers[n].samples_from(
+                    draws[n], cov, identity=identity)), int)
+            unattended = [{n: states(n, trackers[n].horizon_cov(k)) for n in names}
+                          for k in range(1, h + 1)]
+            known = [{n: states(n, grown_cov(np.zeros((2, 2)), trackers[n].last_q, k),
+                             identity=False) for n in names} for k in range(2, h + 1)]
+            self.last_losses = eq11_gains(q, unattended, known)
+        else:
+            samples = {n: np.asarray(state_fn[n](trackers[n].sample(rng, self.n_samples, h)),
+                                     int) for n in names}
+            self.last_losses = self._losses(names, trackers, q, state_fn, samples, true_states)
         return names[_argmax_random([self.last_losses[n] for n in names], rng)]
 
     def _losses(self, names, trackers, q_tables, state_fn, samples, true_states):
@@ -280,12 +351,13 @@ MODEL_GAZE_NAMES = ("uncertainty", "round-robin", "random")
 
 
 def make_gaze(name: str, *, n_samples: int = 32, expectation: str = "samples",
-              horizon: int = 1) -> GazeScheduler:
+              horizon: int = 1, price: str = "loss") -> GazeScheduler:
     """Scheduler by name (``GAZE``): "uncertainty" (Eq. 11), "round-robin", "random",
     "clairvoyant" (the Eq. 11 yardstick; needs true states) or "walkway-only" (a fixed
     allocation, the object modules' yardstick)."""
     if name not in GAZE:
         raise ValueError(f"gaze={name!r}: must be one of {', '.join(GAZE)}")
     if name in SAMPLING_GAZE_NAMES:
-        return GAZE[name](n_samples=n_samples, expectation=expectation, horizon=horizon)
+        return GAZE[name](n_samples=n_samples, expectation=expectation, horizon=horizon,
+                          price=price)
     return GAZE[name]()

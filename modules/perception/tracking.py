@@ -211,6 +211,17 @@ def polar_to_xy(value: np.ndarray, cov: np.ndarray) -> tuple[np.ndarray, np.ndar
     return np.array([d * c, d * s]), jac @ np.asarray(cov, float) @ jac.T
 
 
+@dataclasses.dataclass(frozen=True)
+class BeliefDraw:
+    """The random numbers of n belief samples (``_Tracker.draw``)."""
+    normals: np.ndarray
+    """(n, 2) standard normals of the Gaussian belief."""
+    other: np.ndarray | None = None
+    """(n,) bool: the samples that are another, closer object (None: none are)."""
+    closer: np.ndarray | None = None
+    """(other.sum(), 2) (distance_m, angle_rad) of those samples."""
+
+
 class _Tracker:
     """Shared filterpy plumbing: a 2-D state, identity measurement model, gating."""
 
@@ -287,18 +298,32 @@ class _Tracker:
         P + (horizon - 1) last_q (the mean is not moved; horizon 1: P)."""
         return grown_cov(self.kf.P, self.last_q, horizon)
 
-    def _gaussian(self, rng: np.random.Generator, n: int, horizon: int = 1) -> np.ndarray:
-        """(n, 2) samples of N(mean, horizon_cov(horizon)) (Cholesky with a tiny jitter)."""
-        chol = np.linalg.cholesky(self.horizon_cov(horizon) + 1e-12 * np.eye(2))
-        return self.mean + rng.standard_normal((int(n), 2)) @ chol.T
+    def _gaussian(self, normals: np.ndarray, cov: np.ndarray) -> np.ndarray:
+        """(n, 2) points of N(mean, cov) from standard ``normals`` (n, 2) (Cholesky with a
+        tiny jitter)."""
+        chol = np.linalg.cholesky(cov + 1e-12 * np.eye(2))
+        return self.mean + normals @ chol.T
 
     def _post_update(self) -> None:
         pass
 
+    def draw(self, rng: np.random.Generator, n: int) -> BeliefDraw:
+        """The random numbers of n belief samples (``samples_from`` turns them into samples
+        of any covariance, so beliefs grown by different steps share them): standard
+        normals (n, 2), then (object trackers) the identity draws."""
+        return BeliefDraw(rng.standard_normal((int(n), 2)))
+
+    def samples_from(self, draw: BeliefDraw, cov: np.ndarray, *,
+                     identity: bool = True) -> np.ndarray:
+        """(n, 2) belief samples in state coordinates (see estimate) of the Gaussian
+        N(mean, cov) from ``draw``; ``identity`` False: ignore the identity draws (a belief
+        whose object is known, as right after a look)."""
+        raise NotImplementedError
+
     def sample(self, rng: np.random.Generator, n: int, horizon: int = 1) -> np.ndarray:
         """(n, 2) samples of the belief in state coordinates (see estimate), its covariance
         grown to ``horizon`` (``horizon_cov``)."""
-        raise NotImplementedError
+        return self.samples_from(self.draw(rng, n), self.horizon_cov(horizon))
 
     def estimate(self) -> np.ndarray:
         """(2,) belief mean in state coordinates (what the module discretises)."""
@@ -438,17 +463,29 @@ class ObjectTracker(_Tracker):
     def sample_polar(self, rng: np.random.Generator, n: int, horizon: int = 1) -> np.ndarray:
         """(n, 2) (distance_m, angle_rad) of n samples of the Gaussian position belief
         (covariance ``horizon_cov(horizon)``)."""
-        xy = self._gaussian(rng, n, horizon)
+        return self._polar_of(self._gaussian(rng.standard_normal((int(n), 2)),
+                                             self.horizon_cov(horizon)))
+
+    @staticmethod
+    def _polar_of(xy: np.ndarray) -> np.ndarray:
         return np.column_stack([np.hypot(xy[:, 0], xy[:, 1]), np.arctan2(xy[:, 1], xy[:, 0])])
 
-    def sample(self, rng: np.random.Generator, n: int, horizon: int = 1) -> np.ndarray:
-        """(n, 2) (distance_m, angle_rad): a share p_other of them from the closer region
-        (all when lost), the rest from the Gaussian belief grown to ``horizon`` (module
-        docstring; the identity hazard is not extrapolated)."""
-        out = self.sample_polar(rng, n, horizon)
+    def draw(self, rng: np.random.Generator, n: int) -> BeliefDraw:
+        """Standard normals (n, 2), then which samples are another, closer object (a share
+        p_other: random(n) < p_other) and where (``_closer_region``)."""
+        normals = rng.standard_normal((int(n), 2))
         other = rng.random(int(n)) < self.p_other
-        if other.any():
-            out[other] = self._closer_region(rng, int(other.sum()))
+        closer = self._closer_region(rng, int(other.sum())) if other.any() else None
+        return BeliefDraw(normals, other if closer is not None else None, closer)
+
+    def samples_from(self, draw: BeliefDraw, cov: np.ndarray, *,
+                     identity: bool = True) -> np.ndarray:
+        """(n, 2) (distance_m, angle_rad): a share p_other of them from the closer region
+        (all when lost), the rest from the Gaussian belief N(mean, cov) (module docstring;
+        ``sample``: cov grown to the horizon, the identity hazard not extrapolated)."""
+        out = self._polar_of(self._gaussian(draw.normals, cov))
+        if identity and draw.other is not None:
+            out[draw.other] = draw.closer
         return out
 
 
@@ -513,9 +550,10 @@ class WalkwayTracker(_Tracker):
     def estimate(self) -> np.ndarray:
         return self.mean
 
-    def sample(self, rng: np.random.Generator, n: int, horizon: int = 1) -> np.ndarray:
-        """(n, 2) (offset_m, heading_rad) samples (covariance ``horizon_cov(horizon)``),
-        heading wrapped."""
-        s = self._gaussian(rng, n, horizon)
+    def samples_from(self, draw: BeliefDraw, cov: np.ndarray, *,
+                     identity: bool = True) -> np.ndarray:
+        """(n, 2) (offset_m, heading_rad) samples of N(mean, cov), heading wrapped (no
+        identity draws: the walkway is always where the eye looks)."""
+        s = self._gaussian(draw.normals, cov)
         s[:, 1] = wrap(s[:, 1])
         return s

@@ -4,8 +4,8 @@ import pytest
 
 from modules.discretize import object_state, walkway_state
 from modules.perception.gaze import (MODEL_GAZE_NAMES, ClairvoyantGaze, RandomGaze,
-                                     RoundRobinGaze, UncertaintyGaze, eq11_losses,
-                                     learned_tables, make_gaze, realised_losses)
+                                     RoundRobinGaze, UncertaintyGaze, eq11_gains,
+                                     eq11_losses, learned_tables, make_gaze, realised_losses)
 from modules.perception.tracking import ObjectTracker, WalkwayTracker
 from modules.perception.measurement import Measurement
 
@@ -92,6 +92,76 @@ def test_a_gaze_horizon_prices_the_beliefs_grown_to_it():
     assert trackers["a"].horizons == [1, 3, 1]
     with pytest.raises(ValueError, match="gaze_horizon=0"):
         UncertaintyGaze(horizon=0)
+
+
+def test_eq11_gains_by_hand():
+    # H = 2. Step 1: A certain (state 0), B certain: both losses 0. Step 2, unattended: A
+    # drifts to {0, 1}: loss_A = 0.5 (test_eq11_two_modules_by_hand), loss_B = 0. Known now,
+    # A would drift less, to {0, 0, 0, 1}: loss 0.25 (the 3/4, 1/4 case); B known = B.
+    q = {"a": Q_A, "b": Q_B}
+    unattended = [{"a": [0, 0], "b": [0, 0]}, {"a": [0, 1], "b": [0, 0]}]
+    known = [{"a": [0, 0, 0, 1], "b": [0, 0]}]
+    assert eq11_gains(q, unattended, known) == pytest.approx({"a": 0.5 - 0.25, "b": 0.0})
+    # the look's worth is what it avoids, not the unattended loss: known = certain -> 0.5
+    assert eq11_gains(q, unattended, [{"a": [0, 0], "b": [0, 0]}])["a"] == pytest.approx(0.5)
+    # H = 1 is Eq. 11
+    one = {"a": [0, 1], "b": [0, 0]}
+    assert eq11_gains(q, [one], []) == eq11_losses(q, one)
+    with pytest.raises(ValueError, match="known: 0 steps"):
+        eq11_gains(q, unattended, [])
+
+
+class StepBelief:
+    """A 'tracker' for the gain price: its samples on step h (cov h I from horizon_cov,
+    (h - 1) I known) are given state lists, so every Eq. 11 term is exact."""
+
+    last_q = np.eye(2)
+
+    def __init__(self, unattended, known):
+        self.unattended, self.known = unattended, known   # per step h = 1..H / h = 2..H
+
+    def horizon_cov(self, horizon=1):
+        return horizon * np.eye(2)
+
+    def draw(self, rng, n):
+        return None
+
+    def samples_from(self, draw, cov, *, identity=True):
+        h = int(round(cov[0, 0]))
+        states = self.unattended[h - 1] if identity else self.known[h - 2]
+        return np.column_stack([np.asarray(states, float), np.zeros(len(states))])
+
+    def sample(self, rng, n, horizon=1):
+        return self.samples_from(None, self.horizon_cov(horizon))
+
+    def estimate(self):
+        return np.zeros(2)
+
+
+def test_gain_price_counts_the_steps_a_look_serves():
+    # A (a lost object) is {0, 1} on every step, known: certain. W (the walkway) drifts:
+    # certain, then {0,0,0,1}, {0,0,1,1}, {0,1,1,1}; known now it drifts a step behind.
+    # loss_A = 0.5 on every step (s_A = 0: max[5, 4, 1] = 5; s_A = 1: max[2, 5, 2] = 5;
+    # minus max(Q^E_A + Q_W[0]) = max[3.5, 4.5, 1.5]); loss_W = 0, 0.25, 0.5, 0.75.
+    # Eq. 11 at horizon 4 looks at W (0.75 > 0.5); the gain at A: 4 x 0.5 - 0 = 2 against
+    # W's 0 + 0.25 + 0.5 + 0.75 - (0 + 0 + 0.25) = 1.25.
+    q = {"a": np.array([[3.0, 1.0, 1.0], [0.0, 2.0, 2.0]]),
+         "w": np.array([[2.0, 3.0, 0.0], [0.0, 1.0, 2.0]])}
+    trackers = {"a": StepBelief([[0, 1]] * 4, [[0, 0]] * 3),
+                "w": StepBelief([[0] * 4, [0, 0, 0, 1], [0, 0, 1, 1], [0, 1, 1, 1]],
+                                [[0] * 4, [0] * 4, [0, 0, 0, 1]])}
+    fns = {"a": IDENTITY["a"], "w": IDENTITY["a"]}
+    rng = np.random.default_rng(0)
+    loss = UncertaintyGaze(n_samples=4, horizon=4)
+    assert loss.choose(["a", "w"], trackers, q, fns, rng) == "w"
+    assert loss.last_losses == pytest.approx({"a": 0.5, "w": 0.75})
+    gain = UncertaintyGaze(n_samples=4, horizon=4, price="gain")
+    assert gain.choose(["a", "w"], trackers, q, fns, rng) == "a"
+    assert gain.last_losses == pytest.approx({"a": 2.0, "w": 1.25})
+    with pytest.raises(ValueError, match="gaze_price='value'"):
+        UncertaintyGaze(price="value")
+    with pytest.raises(ValueError, match="gain needs expectation='samples'"):
+        UncertaintyGaze(price="gain", expectation="mean")
 
 
 def test_learned_tables_by_hand():

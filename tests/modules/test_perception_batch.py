@@ -132,6 +132,16 @@ def test_a_gaze_horizon_prices_grown_beliefs_on_both_paths_and_only_for_eq11():
     assert fixations("clairvoyant", 4) == fixations("clairvoyant", 1)   # it ignores it
 
 
+def test_the_gain_price_is_the_same_on_both_paths_and_eq11_at_horizon_1():
+    def fixations(horizon, price):
+        cfg = PerceptionConfig(mode="privileged", noise=1.5, growth=1.7, gaze_horizon=horizon,
+                               gaze_price=price)
+        return [[s[0] for s in run] for run in _play_both(cfg, 80, truth_seed=2, q_seed=4,
+                                                          seed0=70)]
+    assert fixations(1, "gain") == fixations(1, "loss")
+    assert fixations(4, "gain") != fixations(4, "loss")
+
+
 def test_walkway_only_fixates_the_walkway_and_leaves_objects_unseen():
     cfg = PerceptionConfig(mode="privileged", gaze="walkway-only", noise=1.5, growth=1.7)
     batch = _play_both(cfg, 60, truth_seed=5, q_seed=3, seed0=50)

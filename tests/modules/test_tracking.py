@@ -176,6 +176,23 @@ def test_samples_match_belief():
     assert np.all((h >= -np.pi) & (h < np.pi)) and (h < 0).any()  # wraps across pi
 
 
+def test_samples_from_one_draw_share_it_and_can_leave_out_the_identity_hazard():
+    tr = ObjectTracker()
+    tr.reset(None, None)   # lost: p_other = 0.995, the samples from the closer region
+    draw = tr.draw(np.random.default_rng(5), 500)
+    now = tr.samples_from(draw, tr.cov)
+    assert np.array_equal(now, tr.sample(np.random.default_rng(5), 500))
+    assert tr.p_other > 0.99 and np.mean(now[:, 0] <= tr.config.search_range_m) > 0.98
+    known = tr.samples_from(draw, 1e-4 * np.eye(2), identity=False)   # the prior's mean
+    assert np.allclose(known, tr.estimate(), atol=0.05)
+    def xy(polar):
+        return polar[:, :1] * np.column_stack([np.cos(polar[:, 1]), np.sin(polar[:, 1])])
+    # the same normals: the belief twice as wide puts every sample twice as far out
+    gauss = xy(tr.samples_from(draw, tr.cov, identity=False)) - tr.mean
+    wide = xy(tr.samples_from(draw, 4 * tr.cov, identity=False)) - tr.mean
+    assert np.allclose(wide, 2 * gauss, atol=1e-6) and np.abs(gauss).max() > 1.0
+
+
 def test_horizon_cov_adds_the_last_steps_process_noise_per_unattended_step():
     # standing still, no stride: the walkway's prediction adds only the heading error,
     # q = diag(0, (2 deg)^2); the covariance H steps on is P + (H - 1) q (by hand)

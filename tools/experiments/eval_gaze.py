@@ -9,7 +9,8 @@ on noiseless ground truth). All three modules are active; the policy acts by sof
 module tried fewer than ``--min-visits`` times (``EVAL_MIN_VISITS``) set to the mean of
 its state's well-tried pairs (``modules.perception.gaze.learned_tables``: such a Q still
 carries its initial draw), and prices each belief as it will be after ``--gaze-horizon``
-unattended steps (``EVAL_GAZE_HORIZON``; 1 = the paper's one-step Eq. 11);
+unattended steps (``EVAL_GAZE_HORIZON``; 1 = the paper's one-step Eq. 11), or, with
+``--gaze-price gain``, as the loss a look avoids over those steps (``eq11_gains``);
 the walker acts on the raw tables. One perception knob is swept: the growth of
 unattended uncertainty (``--growth LIST``, the default) or the foveal measurement noise
 (``--noise LIST``); the other takes its single value. ``--schedulers`` may add
@@ -49,7 +50,7 @@ from modules.arbitration import softmax_probs
 from modules.constants import MODULES
 from modules.perception import PerceptionConfig
 from modules.perception.gaze import (GAZE_NAMES, MODEL_GAZE_NAMES, TRUTH_GAZE_NAMES,
-                                     learned_tables)
+                                     check_price, learned_tables)
 from modules.perception.tracking import check_horizon
 from tools.experiments import io as wio
 from tools.experiments.episode import EpisodeRunner, EpisodeSetup
@@ -107,6 +108,10 @@ class EvalGazeConfig:
     unattended steps (covariance + (H - 1) x the last step's process noise); 1 = the
     paper's one-step Eq. 11 (modules.perception.gaze). The default was chosen on
     validation scenes (docs/gaze.md)"""
+    gaze_price: Literal["loss", "gain"] = "loss"
+    """what the uncertainty scheduler prices: loss = Eq. 11, each belief's loss at the
+    horizon; gain = the loss a look avoids over the --gaze-horizon steps until the next
+    look (an extension; needs --expectation samples; modules.perception.gaze)"""
     min_visits: int = EVAL_MIN_VISITS
     """Eq. 11 (and the clairvoyant) price a (state, action) pair its module tried fewer
     than this many times in training as the mean of that state's well-tried actions (a
@@ -125,6 +130,7 @@ class EvalGazeConfig:
         if int(self.min_visits) != self.min_visits or self.min_visits < 0:
             raise UserError(f"min_visits={self.min_visits!r}: must be an integer >= 0")
         check_horizon(self.gaze_horizon)
+        check_price(self.gaze_price, self.expectation)
         if not self.seeds or len(set(self.seeds)) != len(self.seeds) or min(self.seeds) < 0:
             raise UserError(f"seeds={self.seeds!r}: must be distinct integers >= 0")
         for f in ("noise", "growth"):
@@ -288,7 +294,8 @@ class GazeEvaluator:
         env_ss, perc_ss, act_ss = np.random.SeedSequence([seed, episode, 7]).spawn(3)
         pcfg = PerceptionConfig(mode=mode, gaze=gaze, noise=noise, growth=growth,
                                 n_samples=self.cfg.n_samples, expectation=self.cfg.expectation,
-                                gaze_horizon=self.cfg.gaze_horizon)
+                                gaze_horizon=self.cfg.gaze_horizon,
+                                gaze_price=self.cfg.gaze_price)
         return EpisodeSetup(episode=episode, active=MODULES, env_seed=env_ss.generate_state(4),
                             perception=pcfg, perception_rng=np.random.default_rng(perc_ss),
                             policy_rng=np.random.default_rng(act_ss), steps=n_steps)

@@ -70,6 +70,8 @@ def _eq11_terms(cfg: dict) -> str:
     """How the run's Eq. 11 priced its looks (older gaze.json files lack the keys)."""
     h, k = cfg.get("gaze_horizon", 1), cfg.get("min_visits")
     terms = ["one step ahead (the paper's)" if h == 1 else f"over a {h}-step horizon"]
+    if h > 1 and cfg.get("gaze_price", "loss") == "gain":
+        terms[0] = f"as the loss a look avoids over a {h}-step horizon"
     if k:
         terms.append(f"pairs tried >= {k} times")
     return ", ".join(terms)
