@@ -44,3 +44,21 @@ def test_walkway_map_ticks_in_degrees_and_metres():
 ])
 def test_task_set_names_follow_module_order(active, name):
     assert task_set({"active": active}) == name and name in TASK_SET_COLORS
+
+
+def test_the_paired_panel_says_so_when_one_scheduler_ran():
+    from tools.figures.gaze import _paired_panel  # noqa: PLC0415
+
+    metric = {"mean": 1.8, "ci95": 0.01}
+    one = {"results": {"1": {"uncertainty": {"reward_per_step": metric}}}, "swept": "growth"}
+    fig, ax = plt.subplots()
+    _paired_panel(ax, one)
+    assert any("no pairs" in t.get_text() for t in ax.texts) and not ax.patches
+    two = {"results": {"1": {"uncertainty": {"reward_per_step": metric},
+                             "round-robin": {"reward_per_step": metric,
+                                             "uncertainty_minus_this_reward_per_step": metric}}},
+           "swept": "growth"}
+    fig, ax = plt.subplots()
+    _paired_panel(ax, two)
+    assert not ax.texts and len(ax.patches) == 1   # one bar: U - RR at level 1
+    plt.close("all")

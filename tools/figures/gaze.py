@@ -159,6 +159,10 @@ def _paired_panel(ax, summary: dict) -> None:
     ax.grid(axis="y", alpha=0.3)
     if pairs:
         ax.legend(fontsize=7, ncol=2, loc="upper center", bbox_to_anchor=(0.5, -0.2))  # below
+    else:   # one scheduler: nothing to pair (not an empty plot that looks like a bug)
+        ax.set_yticks([])
+        ax.text(0.5, 0.5, "one scheduler ran: no pairs\n(--schedulers with two or more)",
+                ha="center", va="center", transform=ax.transAxes, fontsize=9)
 
 
 def _tile(t: int, ps, scale: int = 2, fovea_px: float | None = None) -> np.ndarray:
