@@ -140,7 +140,8 @@ class StepBelief:
 
 def test_gain_price_counts_the_steps_a_look_serves():
     # A (a lost object) is {0, 1} on every step, known: certain. W (the walkway) drifts:
-    # certain, then {0,0,0,1}, {0,0,1,1}, {0,1,1,1}; known now it drifts a step behind.
+    # certain, then {0,0,0,1}, {0,0,1,1}, {0,1,1,1}; known now it is certain on steps 2
+    # and 3 and {0,0,0,1} on step 4 (known_W(4) = 0.25).
     # loss_A = 0.5 on every step (s_A = 0: max[5, 4, 1] = 5; s_A = 1: max[2, 5, 2] = 5;
     # minus max(Q^E_A + Q_W[0]) = max[3.5, 4.5, 1.5]); loss_W = 0, 0.25, 0.5, 0.75.
     # Eq. 11 at horizon 4 looks at W (0.75 > 0.5); the gain at A: 4 x 0.5 - 0 = 2 against
