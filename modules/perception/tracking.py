@@ -463,27 +463,25 @@ class ObjectTracker(_Tracker):
     def sample_polar(self, rng: np.random.Generator, n: int, horizon: int = 1) -> np.ndarray:
         """(n, 2) (distance_m, angle_rad) of n samples of the Gaussian position belief
         (covariance ``horizon_cov(horizon)``)."""
-        return self._polar_of(self._gaussian(rng.standard_normal((int(n), 2)),
-                                             self.horizon_cov(horizon)))
-
-    @staticmethod
-    def _polar_of(xy: np.ndarray) -> np.ndarray:
-        return np.column_stack([np.hypot(xy[:, 0], xy[:, 1]), np.arctan2(xy[:, 1], xy[:, 0])])
+        return self.samples_from(BeliefDraw(rng.standard_normal((int(n), 2))),
+                                 self.horizon_cov(horizon))
 
     def draw(self, rng: np.random.Generator, n: int) -> BeliefDraw:
         """Standard normals (n, 2), then which samples are another, closer object (a share
         p_other: random(n) < p_other) and where (``_closer_region``)."""
         normals = rng.standard_normal((int(n), 2))
         other = rng.random(int(n)) < self.p_other
-        closer = self._closer_region(rng, int(other.sum())) if other.any() else None
-        return BeliefDraw(normals, other if closer is not None else None, closer)
+        if not other.any():
+            return BeliefDraw(normals)
+        return BeliefDraw(normals, other, self._closer_region(rng, int(other.sum())))
 
     def samples_from(self, draw: BeliefDraw, cov: np.ndarray, *,
                      identity: bool = True) -> np.ndarray:
         """(n, 2) (distance_m, angle_rad): a share p_other of them from the closer region
         (all when lost), the rest from the Gaussian belief N(mean, cov) (module docstring;
         ``sample``: cov grown to the horizon, the identity hazard not extrapolated)."""
-        out = self._polar_of(self._gaussian(draw.normals, cov))
+        xy = self._gaussian(draw.normals, cov)
+        out = np.column_stack([np.hypot(xy[:, 0], xy[:, 1]), np.arctan2(xy[:, 1], xy[:, 0])])
         if identity and draw.other is not None:
             out[draw.other] = draw.closer
         return out
